@@ -1,0 +1,1 @@
+"""Benchmarks behind `pallet bench`; each module exposes run(repeats, seed) -> (metrics, config)."""

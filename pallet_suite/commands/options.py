@@ -1,0 +1,52 @@
+"""Click options shared by subcommands: scenario selection and planner selection."""
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import Callable
+
+import click
+
+from pallet_suite.scenario import Scenario, resolve_scenario
+
+
+def scenario_options(default: str = "paper") -> Callable:
+    """Adds --preset NAME and --scenario FILE; the command receives `scenario: Scenario`."""
+
+    def decorate(func: Callable) -> Callable:
+        @click.option("--preset", default=None, help=f"Bundled scenario (paper, real, quick; default {default}).")
+        @click.option("--scenario", "scenario_file", type=click.Path(dir_okay=False), default=None,
+                      help="Scenario YAML file (overrides --preset).")
+        @functools.wraps(func)
+        def wrapper(*args, preset: str | None, scenario_file: str | None, **kwargs):
+            return func(*args, scenario=resolve_scenario(preset, scenario_file, default), **kwargs)
+
+        return wrapper
+
+    return decorate
+
+
+def planner_options(func: Callable) -> Callable:
+    """Adds --planner NAME and --checkpoint DIR (exclusive); see `resolve_planner`."""
+    func = click.option("--checkpoint", type=click.Path(), default=None,
+                        help="Trained planner checkpoint directory.")(func)
+    return click.option("--planner", "planner_name", default=None,
+                        help="Planner without learning: random, dbl, heightmap-min, greedy, ...")(func)
+
+
+def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: str | None, seed: int = 0,
+                    default: str = "greedy"):
+    """A Planner from --planner or --checkpoint (not both); the checkpoint path is checked first."""
+    from pallet_suite.errors import CheckpointError, PalletError
+
+    if planner_name and checkpoint:
+        raise PalletError("give --planner or --checkpoint, not both")
+    if checkpoint:
+        if not Path(checkpoint).exists():
+            raise CheckpointError(f"checkpoint not found: {checkpoint}")
+        from train.planner import PolicyPlanner
+
+        return PolicyPlanner.load(checkpoint, scenario=scenario)
+    from pallet_suite.planners.registry import make_planner
+
+    return make_planner(planner_name or default, scenario, seed=seed)

@@ -1,0 +1,1 @@
+"""Action masks: which cells of the pallet a box may go to."""

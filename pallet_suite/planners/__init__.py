@@ -1,0 +1,1 @@
+"""Planners: from a pallet state and a buffer to one placement."""

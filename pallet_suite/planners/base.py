@@ -1,0 +1,38 @@
+"""The planner interface shared by heuristic planners, the trained policy, the arm and the real cell."""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+from pallet_suite.boxes import Box
+from pallet_suite.pallet import PalletState
+
+
+@dataclass(frozen=True)
+class Placement:
+    """One decision: which buffer slot, which orientation, which grid cell (minimum corner)."""
+
+    slot: int
+    orientation: int
+    cell: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class PlanningState:
+    """What a planner sees: the pallet (grid and settled poses) and the buffer (None = empty slot)."""
+
+    pallet: PalletState
+    buffer: tuple[Box | None, ...]
+
+
+class Planner(ABC):
+    """Chooses a placement for the current state; `reset` starts a new episode with a seed."""
+
+    name: str = "planner"
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget episode state and reseed any randomness."""
+
+    @abstractmethod
+    def plan(self, state: PlanningState) -> Placement:
+        """The next placement; it need not be feasible (the env projects it, as in the paper)."""

@@ -1,0 +1,261 @@
+"""Scenarios: the pallet, the box catalog, the buffer, noise and stability thresholds, validated on load."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pallet_suite.boxes import ORIENTATIONS, Z_ONLY_ORIENTATIONS, Box, expand_catalog
+from pallet_suite.errors import PalletError, ScenarioError
+
+ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
+SCENARIO_DIR = ASSETS_DIR / "scenarios"
+UNITS_TO_METRES = {"inch": 0.0254, "m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Per-box limits that turn a settled pile into a verdict (scenario units and degrees)."""
+
+    drift: float
+    tilt_deg: float
+    sink: float
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Placement noise: x-y standard deviation (scenario units) and yaw standard deviation (degrees)."""
+
+    xy_std: float
+    yaw_std_deg: float
+
+
+@dataclass(frozen=True)
+class CrushModel:
+    """Load a box top bears before it buckles: strength = coefficient_pa * rigidity**exponent (Pa of top area).
+
+    `travel` is how far a buckled top gives way (scenario units), capped at `max_travel_fraction`
+    of the box height.
+    """
+
+    coefficient_pa: float = 10000.0
+    exponent: float = 2.0
+    travel: float = 2.0
+    max_travel_fraction: float = 0.4
+
+    def capacity_newton(self, rigidity: float, top_area_m2: float) -> float:
+        return self.coefficient_pa * rigidity ** self.exponent * top_area_m2
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines a palletizing problem; sizes are in `unit` (inches for the presets)."""
+
+    name: str
+    unit: str
+    pallet_size: tuple[float, float]
+    max_height: float
+    resolution: float
+    buffer_size: int
+    orientations: tuple[int, ...]
+    catalog: tuple[tuple[Box, int], ...]
+    noise: Noise
+    thresholds: Thresholds
+    crush: CrushModel = field(default_factory=CrushModel)
+    friction: float = 0.5
+    empty_slot_penalty: float = -1.0
+    source: str = ""
+
+    @property
+    def grid_shape(self) -> tuple[int, int, int]:
+        """(L, W, H) cells of the voxel grid."""
+        return (round(self.pallet_size[0] / self.resolution), round(self.pallet_size[1] / self.resolution),
+                round(self.max_height / self.resolution))
+
+    @property
+    def metres_per_unit(self) -> float:
+        return UNITS_TO_METRES[self.unit]
+
+    @property
+    def boxes(self) -> list[Box]:
+        return expand_catalog(self.catalog)
+
+    @property
+    def box_types(self) -> list[Box]:
+        return [box for box, _ in self.catalog]
+
+    @property
+    def pallet_volume(self) -> float:
+        return self.pallet_size[0] * self.pallet_size[1] * self.max_height
+
+    @property
+    def max_reachable_utilization(self) -> float:
+        """All boxes placed: the ceiling of space utilisation for this box set."""
+        return min(1.0, sum(b.volume for b in self.boxes) / self.pallet_volume)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name, "unit": self.unit,
+            "pallet": {"length": self.pallet_size[0], "width": self.pallet_size[1],
+                       "max_height": self.max_height, "resolution": self.resolution},
+            "buffer_size": self.buffer_size, "orientations": list(self.orientations),
+            "boxes": [{**box.to_dict(), "count": count} for box, count in self.catalog],
+            "noise": {"xy_std": self.noise.xy_std, "yaw_std_deg": self.noise.yaw_std_deg},
+            "stability": {"drift": self.thresholds.drift, "tilt_deg": self.thresholds.tilt_deg,
+                          "sink": self.thresholds.sink},
+            "physics": {"friction": self.friction,
+                        "crush": {"coefficient_pa": self.crush.coefficient_pa, "exponent": self.crush.exponent,
+                                  "travel": self.crush.travel,
+                                  "max_travel_fraction": self.crush.max_travel_fraction}},
+            "episode": {"empty_slot_penalty": self.empty_slot_penalty},
+        }
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+
+
+def load_scenario(preset: str | None = None, path: str | Path | None = None) -> Scenario:
+    """Load a bundled preset by name or a scenario file; raise ScenarioError naming the bad field."""
+    if (preset is None) == (path is None):
+        raise ScenarioError("give exactly one of a preset name or a scenario file")
+    if preset is not None:
+        file = SCENARIO_DIR / f"{preset}.yaml"
+        if not file.is_file():
+            raise ScenarioError(f"unknown preset '{preset}' (known: {', '.join(preset_names())})")
+    else:
+        file = Path(path)
+        if not file.is_file():
+            raise ScenarioError(f"scenario file not found: {file}")
+    try:
+        data = yaml.safe_load(file.read_text())
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{file}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    try:
+        return parse_scenario(data, source=str(file))
+    except ScenarioError as exc:
+        raise ScenarioError(f"{file}: {exc}") from None
+
+
+def resolve_scenario(preset: str | None, scenario_file: str | Path | None, default: str = "paper") -> Scenario:
+    """The CLI's rule: --scenario FILE wins, then --preset NAME, then the default preset."""
+    if scenario_file is not None:
+        return load_scenario(path=scenario_file)
+    return load_scenario(preset=preset or default)
+
+
+def _get(data: dict, key: str, where: str, default: Any = ...) -> Any:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"field '{where}' must be a mapping")
+    if key not in data:
+        if default is ...:
+            raise ScenarioError(f"field '{where + '.' if where else ''}{key}' is missing")
+        return default
+    return data[key]
+
+
+def _number(value: Any, name: str, positive: bool = True, allow_zero: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScenarioError(f"field '{name}' must be a finite number, got {value!r}")
+    if positive and (value < 0 or (value == 0 and not allow_zero)):
+        raise ScenarioError(f"field '{name}' must be {'non-negative' if allow_zero else 'positive'}, got {value!r}")
+    return float(value)
+
+
+def _on_grid(value: float, resolution: float, name: str) -> None:
+    cells = value / resolution
+    if abs(cells - round(cells)) > 1e-6:
+        raise ScenarioError(f"field '{name}' = {value} is not a multiple of the resolution {resolution}")
+
+
+def parse_scenario(data: Any, source: str = "") -> Scenario:
+    """Validate a scenario mapping (as read from YAML) and build a Scenario."""
+    if not isinstance(data, dict):
+        raise ScenarioError("a scenario must be a mapping at the top level")
+    name = str(_get(data, "name", ""))
+    unit = _get(data, "unit", "", "inch")
+    if unit not in UNITS_TO_METRES:
+        raise ScenarioError(f"field 'unit' must be one of {sorted(UNITS_TO_METRES)}, got {unit!r}")
+    pallet = _get(data, "pallet", "")
+    length = _number(_get(pallet, "length", "pallet"), "pallet.length")
+    width = _number(_get(pallet, "width", "pallet"), "pallet.width")
+    max_height = _number(_get(pallet, "max_height", "pallet"), "pallet.max_height")
+    resolution = _number(_get(pallet, "resolution", "pallet", 1.0), "pallet.resolution")
+    for value, field_name in ((length, "pallet.length"), (width, "pallet.width"), (max_height, "pallet.max_height")):
+        _on_grid(value, resolution, field_name)
+
+    buffer_size = _get(data, "buffer_size", "")
+    if isinstance(buffer_size, bool) or not isinstance(buffer_size, int) or buffer_size < 1:
+        raise ScenarioError(f"field 'buffer_size' must be a positive integer, got {buffer_size!r}")
+
+    orientations = _get(data, "orientations", "", "all")
+    if orientations == "all":
+        orientations = tuple(range(len(ORIENTATIONS)))
+    elif orientations == "z_only":
+        orientations = Z_ONLY_ORIENTATIONS
+    elif isinstance(orientations, list) and orientations and all(
+            isinstance(o, int) and 0 <= o < len(ORIENTATIONS) for o in orientations):
+        orientations = tuple(sorted(set(orientations)))
+    else:
+        raise ScenarioError(f"field 'orientations' must be 'all', 'z_only' or a list of indices 0..5, "
+                            f"got {orientations!r}")
+
+    raw_boxes = _get(data, "boxes", "")
+    if not isinstance(raw_boxes, list) or not raw_boxes:
+        raise ScenarioError("field 'boxes' must be a non-empty list")
+    catalog = []
+    for i, entry in enumerate(raw_boxes):
+        where = f"boxes[{i}]"
+        size = _get(entry, "size", where)
+        if not isinstance(size, list) or len(size) != 3:
+            raise ScenarioError(f"field '{where}.size' must be a list of 3 numbers, got {size!r}")
+        size = tuple(_number(s, f"{where}.size") for s in size)
+        for s in size:
+            _on_grid(s, resolution, f"{where}.size")
+        density = _number(_get(entry, "density", where), f"{where}.density")
+        rigidity = _number(_get(entry, "rigidity", where), f"{where}.rigidity")
+        count = _get(entry, "count", where, 1)
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise ScenarioError(f"field '{where}.count' must be a positive integer, got {count!r}")
+        try:
+            box = Box(size, density, rigidity)
+        except PalletError as exc:
+            raise ScenarioError(f"field '{where}': {exc}") from None
+        if not any(_fits(box.oriented_size(o), (length, width, max_height)) for o in orientations):
+            raise ScenarioError(f"field '{where}.size' = {list(size)} does not fit the pallet in any allowed orientation")
+        catalog.append((box, count))
+
+    noise_data = _get(data, "noise", "", {})
+    noise = Noise(_number(_get(noise_data, "xy_std", "noise", 0.0), "noise.xy_std", allow_zero=True),
+                  _number(_get(noise_data, "yaw_std_deg", "noise", 0.0), "noise.yaw_std_deg", allow_zero=True))
+    stability = _get(data, "stability", "")
+    thresholds = Thresholds(_number(_get(stability, "drift", "stability"), "stability.drift"),
+                            _number(_get(stability, "tilt_deg", "stability"), "stability.tilt_deg"),
+                            _number(_get(stability, "sink", "stability"), "stability.sink"))
+    physics = _get(data, "physics", "", {})
+    friction = _number(_get(physics, "friction", "physics", 0.5), "physics.friction")
+    crush_data = _get(physics, "crush", "physics", {})
+    defaults = CrushModel()
+    crush = CrushModel(
+        _number(_get(crush_data, "coefficient_pa", "physics.crush", defaults.coefficient_pa), "physics.crush.coefficient_pa"),
+        _number(_get(crush_data, "exponent", "physics.crush", defaults.exponent), "physics.crush.exponent", allow_zero=True),
+        _number(_get(crush_data, "travel", "physics.crush", defaults.travel), "physics.crush.travel"),
+        _number(_get(crush_data, "max_travel_fraction", "physics.crush", defaults.max_travel_fraction),
+                "physics.crush.max_travel_fraction"))
+    if crush.max_travel_fraction >= 1:
+        raise ScenarioError("field 'physics.crush.max_travel_fraction' must be below 1")
+    episode = _get(data, "episode", "", {})
+    penalty = _get(episode, "empty_slot_penalty", "episode", -1.0)
+    if isinstance(penalty, bool) or not isinstance(penalty, (int, float)) or not math.isfinite(penalty):
+        raise ScenarioError(f"field 'episode.empty_slot_penalty' must be a finite number, got {penalty!r}")
+    return Scenario(name=name, unit=unit, pallet_size=(length, width), max_height=max_height,
+                    resolution=resolution, buffer_size=buffer_size, orientations=orientations,
+                    catalog=tuple(catalog), noise=noise, thresholds=thresholds, crush=crush,
+                    friction=friction, empty_slot_penalty=float(penalty), source=source)
+
+
+def _fits(size: tuple[float, float, float], space: tuple[float, float, float]) -> bool:
+    return all(s <= limit + 1e-9 for s, limit in zip(size, space))
