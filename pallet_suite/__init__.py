@@ -3,7 +3,12 @@
 Importing the package registers the gymnasium env `pallet_suite/Palletize-v0` and, when robosuite
 is installed, the robosuite task `Palletize`.
 """
-import gymnasium
+import os
+
+# Headless by default: MuJoCo and robosuite pick their GL backend at import time.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -1,0 +1,42 @@
+"""`pallet simulate PLAN`: judge every placement of a plan with MuJoCo physics."""
+from __future__ import annotations
+
+import json
+
+import click
+
+
+@click.command()
+@click.argument("plan", type=click.Path())
+@click.option("--json", "as_json", is_flag=True, help="Print the contract JSON report.")
+@click.option("--noise-seed", type=int, default=None, help="Add the scenario's placement noise from this seed.")
+@click.option("--render", type=click.Path(dir_okay=False), default=None, help="Write a PNG of the final pallet.")
+def simulate(plan: str, as_json: bool, noise_seed: int | None, render: str | None) -> None:
+    """Drop each box of PLAN onto the pallet in order and report whether the pile holds."""
+    from pallet_suite.plan import load_plan
+    from pallet_suite.simulate import simulate_plan
+
+    scenario, steps = load_plan(plan)
+    report = simulate_plan(scenario, steps, noise_seed=noise_seed)
+    if render:
+        from pallet_suite.render import render_pallet
+
+        state = report.state
+        if report.first_unstable is not None:
+            state = state.copy()
+            state.add(state.candidate(steps[report.first_unstable].box, steps[report.first_unstable].orientation,
+                                      *steps[report.first_unstable].cell))
+        verdict = "stable" if report.stable else f"collapses at placement {report.first_unstable}"
+        render_pallet(state, render, highlight=report.first_unstable,
+                      title=f"{scenario.name}: {len(report.steps)} placements, {verdict}")
+    if as_json:
+        click.echo(json.dumps(report.as_dict(), indent=2))
+        return
+    for step in report.steps:
+        mark = "ok      " if step["stable"] else f"UNSTABLE ({step['reason']})"
+        click.echo(f"#{step['index']:<3d} z={step['z']:<5g} drift={step['drift']:<7.3f} tilt={step['tilt_deg']:<6.2f}"
+                   f" sink={step['sink']:<7.3f} {mark}")
+    click.echo(f"stable: {report.stable}  utilization: {report.state.utilization:.3f}"
+               + (f"  first unstable: {report.first_unstable}" if not report.stable else ""))
+    if render:
+        click.echo(f"picture: {render}")
