@@ -1,0 +1,1 @@
+"""Physics labelling: feasibility maps from the stability oracle, a parallel farm, datasets, validation."""

@@ -1,0 +1,141 @@
+"""Label one feasibility map: every grid cell of a (pallet state, box, orientation) judged by physics.
+
+Order of decisions per cell (the paper's labelling, Zhang et al. Sec. III-C):
+off the pallet or over the height limit -> infeasible; resting on the pallet floor -> stable
+(shortcut); under 25 % support -> unstable (shortcut); otherwise the stability oracle drops the box
+with the scenario's placement noise, `draws` times, and the rule (all | majority) decides.
+
+Noise for cell (x, y) comes from a generator seeded by (seed, x, y), so a map does not depend on
+the order in which cells are visited, on batching or on the worker that labels it. The fast path
+compiles one `CheckScene` per distinct scene (free set, fixed set and the new box's supporters,
+which is all a scene depends on for a given box) and reruns it for every cell that shares it; the
+plain path asks `StabilityOracle.judge` per cell. Both run the same model from the same state, so
+their labels are the same (tests/labelling/test_labeller.py checks it).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pallet_suite.boxes import Box
+from pallet_suite.errors import PalletError
+from pallet_suite.pallet import PalletState
+from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle, affected_sets
+from pallet_suite.physics.world import release_pose
+
+MIN_SUPPORT = 0.25
+RULES = ("all", "majority")
+
+
+@dataclass(frozen=True)
+class LabelConfig:
+    """How each simulated cell is decided: `draws` noisy drops, combined by `rule`."""
+
+    draws: int = 1
+    rule: str = "all"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.draws, int) or self.draws < 1:
+            raise PalletError(f"draws must be a positive integer, got {self.draws!r}")
+        if self.rule not in RULES:
+            raise PalletError(f"rule must be one of {', '.join(RULES)}, got {self.rule!r}")
+
+    def decided(self, stable: int, unstable: int) -> bool | None:
+        """The cell's label once enough draws are in, else None (so draws can stop early)."""
+        if self.rule == "all":
+            if unstable:
+                return False
+            return True if stable == self.draws else None
+        need = self.draws // 2 + 1
+        if stable >= need:
+            return True
+        if unstable > self.draws - need:
+            return False
+        return None
+
+
+@dataclass(frozen=True)
+class Shortcuts:
+    """Per-cell masks of the decisions made without physics (all bool[L, W])."""
+
+    fits: np.ndarray         # on the pallet and under the height limit
+    floor: np.ndarray        # fits and rests on the pallet floor: stable
+    low_support: np.ndarray  # fits, off the floor, support ratio below MIN_SUPPORT: unstable
+
+    @property
+    def to_simulate(self) -> np.ndarray:
+        return self.fits & ~self.floor & ~self.low_support
+
+
+@dataclass(frozen=True)
+class LabelMap:
+    """A labelled map: feasible cells, which cells were simulated, and how many simulations ran."""
+
+    feasible: np.ndarray   # bool[L, W]
+    simulated: np.ndarray  # bool[L, W]
+    sims: int
+
+
+def shortcuts(state: PalletState, box: Box, orientation: int) -> Shortcuts:
+    """The geometric part of the label: fit, floor and support shortcuts for every cell."""
+    drop, ratio, _ = state.support_maps(state.extent(box, orientation))
+    fits = state.feasible_space(state.extent(box, orientation))
+    floor = fits & (drop == 0)
+    return Shortcuts(fits, floor, fits & ~floor & (ratio < MIN_SUPPORT))
+
+
+def cell_rng(seed: int, x: int, y: int) -> np.random.Generator:
+    """The noise stream of cell (x, y) for a map labelled with `seed`."""
+    return np.random.default_rng([seed, x, y])
+
+
+class Labeller:
+    """Labels maps for one scenario; `fast=False` is the plain per-cell oracle path used as reference."""
+
+    def __init__(self, oracle: StabilityOracle, config: LabelConfig = LabelConfig(), fast: bool = True) -> None:
+        self.oracle, self.config, self.fast = oracle, config, fast
+
+    @classmethod
+    def for_scenario(cls, scenario, config: LabelConfig = LabelConfig(), settle: SettleConfig = SettleConfig(),
+                     fast: bool = True) -> "Labeller":
+        return cls(StabilityOracle(scenario, settle), config, fast)
+
+    def label(self, state: PalletState, box: Box, orientation: int, seed: int = 0,
+              cells: np.ndarray | None = None) -> LabelMap:
+        """The feasibility map of `box` in `orientation` on `state`.
+
+        With `cells` (bool[L, W]) only those cells are simulated; the others that need physics are
+        left infeasible and unsimulated (for sampling studies).
+        """
+        cuts = shortcuts(state, box, orientation)
+        todo = cuts.to_simulate if cells is None else cuts.to_simulate & cells
+        feasible = cuts.floor.copy()
+        scenes: dict[tuple, CheckScene] = {}
+        sims = 0
+        for x, y in np.argwhere(todo):
+            placed = state.candidate(box, orientation, int(x), int(y))
+            judge = self._scene_judge(state, placed, scenes)
+            rng = cell_rng(seed, int(x), int(y))
+            stable = unstable = 0
+            verdict = None
+            while verdict is None:
+                if judge(rng).stable:
+                    stable += 1
+                else:
+                    unstable += 1
+                sims += 1
+                verdict = self.config.decided(stable, unstable)
+            feasible[x, y] = verdict
+        return LabelMap(feasible, todo, sims)
+
+    def _scene_judge(self, state: PalletState, placed, scenes: dict):
+        """A function rng -> Verdict for one cell: a shared compiled scene (fast) or the oracle (plain)."""
+        if not self.fast:
+            return lambda rng: self.oracle.judge(state, placed, rng)
+        free, fixed = affected_sets(state, placed, everything=self.oracle.simulate_all)
+        key = (tuple(free), tuple(fixed), tuple(state.supporters(placed)))
+        scene = scenes.get(key)
+        if scene is None:
+            scene = scenes[key] = CheckScene(state, placed, free, fixed, self.oracle.settle)
+        return lambda rng: scene.run(release_pose(state, placed, rng))

@@ -1,0 +1,67 @@
+"""Pallet states from random play, the distribution the labeller is measured on.
+
+Random play picks a random buffer slot, a random allowed orientation and a random cell among the
+heuristic mask's feasible cells (plain random cells end an episode after a box or two), drops the
+box through the stability oracle with the scenario's noise and keeps it only if it is stable.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pallet_suite.boxes import Box, BoxSequence
+from pallet_suite.masks.geometric import HeuristicMask
+from pallet_suite.pallet import PalletState
+from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Query:
+    """One thing to label: a pallet state, the box to place, its orientation and the noise seed."""
+
+    state: PalletState
+    box: Box
+    orientation: int
+    seed: int
+
+
+def random_play(scenario: Scenario, placements: int, rng: np.random.Generator,
+                oracle: StabilityOracle | None = None, max_tries: int | None = None) -> tuple[PalletState, BoxSequence]:
+    """Play until `placements` boxes stand (or tries run out); return the pile and the box sequence."""
+    oracle = oracle or StabilityOracle(scenario)
+    mask = HeuristicMask()
+    state = PalletState(scenario)
+    sequence = BoxSequence(scenario.boxes, scenario.buffer_size, rng)
+    tries = max_tries if max_tries is not None else 4 * placements + 10
+    while len(state.placed) < placements and tries > 0 and sequence.remaining:
+        tries -= 1
+        slots = [i for i, b in enumerate(sequence.buffer) if b is not None]
+        slot = int(rng.choice(slots))
+        box = sequence.buffer[slot]
+        orientation = int(rng.choice(scenario.orientations))
+        cells = np.argwhere(mask.feasible(state, box, orientation))
+        if not len(cells):
+            continue
+        x, y = cells[rng.integers(len(cells))]
+        if oracle.place(state, state.candidate(box, orientation, int(x), int(y)), rng).stable:
+            sequence.take(slot)
+    return state, sequence
+
+
+def mid_episode_queries(scenario: Scenario, count: int, seed: int = 0,
+                        oracle: StabilityOracle | None = None) -> list[Query]:
+    """`count` queries from random play stopped between a quarter and three quarters of the boxes.
+
+    The query box is one still in the buffer, in a random allowed orientation.
+    """
+    rng = np.random.default_rng(seed)
+    total = len(scenario.boxes)
+    queries = []
+    for _ in range(count):
+        state, sequence = random_play(scenario, int(rng.integers(total // 4, 3 * total // 4 + 1)), rng, oracle)
+        boxes = [b for b in sequence.buffer if b is not None] or scenario.box_types
+        queries.append(Query(state, boxes[int(rng.integers(len(boxes)))], int(rng.choice(scenario.orientations)),
+                             int(rng.integers(2 ** 31))))
+    return queries
