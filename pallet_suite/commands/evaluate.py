@@ -1,0 +1,47 @@
+"""`pallet eval`: the paper's Table II metrics for a planner or a trained checkpoint."""
+from __future__ import annotations
+
+import json
+
+import click
+
+from pallet_suite.commands.options import planner_options, resolve_planner, scenario_options
+
+
+@click.command()
+@planner_options
+@scenario_options(default="paper")
+@click.option("--episodes", default=100, show_default=True, type=click.IntRange(1))
+@click.option("--seed", default=0, show_default=True, type=int, help="Episode i uses seed + i.")
+@click.option("--mask", "mask_name", default="heuristic", show_default=True,
+              help="Env mask provider: none, heuristic, physics, learned.")
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(1), help="Parallel processes.")
+@click.option("--render", type=click.Path(dir_okay=False), default=None,
+              help="Write the first episode as an animated .gif or a .png contact sheet.")
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
+def evaluate(planner_name, checkpoint, scenario, episodes, seed, mask_name, workers, render, as_json) -> None:
+    """Run K seeded episodes and report Table II: utilisation, end reasons, length, reward (95 % intervals)."""
+    from pallet_suite.evaluation import evaluate as run_evaluation
+    from pallet_suite.masks.registry import make_mask
+
+    make_mask(mask_name, scenario, checkpoint, seed)  # fail fast on a bad --mask, before workers start
+    planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
+    summary, _ = run_evaluation(scenario, planner, episodes, seed=seed, mask=mask_name, workers=workers,
+                                progress=not as_json)
+    if render:
+        from pallet_suite.envs.animation import write_episode
+        from pallet_suite.planners.rollout import run_episode
+
+        episode = run_episode(scenario, planner, seed, mask=mask_name, record=True)
+        write_episode(episode.frames, render)
+    if as_json:
+        click.echo(json.dumps(summary, indent=2))
+        return
+    click.echo(f"planner {planner.name} on {scenario.name} (mask {mask_name}), {episodes} episodes")
+    for key, value in summary.items():
+        if key.endswith("_ci95") or key == "episodes":
+            continue
+        low, high = summary[f"{key}_ci95"]
+        click.echo(f"  {key:22s} {value:8.3f}   95% [{low:.3f}, {high:.3f}]")
+    if render:
+        click.echo(f"  wrote {render}")

@@ -1,0 +1,1 @@
+"""Gymnasium environments: the teleport palletizing env (`pallet_suite/Palletize-v0`)."""

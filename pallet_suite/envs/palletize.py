@@ -1,0 +1,175 @@
+"""The teleport palletizing environment: boxes are dropped onto the pallet and judged by MuJoCo.
+
+Observation (all float32 in [0, 1]):
+  pallet: (2, L, W, H) voxel grid, channel 0 density / the catalog's largest density, channel 1
+          rigidity / the catalog's largest rigidity; 0 = empty voxel.
+  buffer: (N, 5) rows (length, width, height) / the pallet's largest dimension, density and
+          rigidity scaled as above. An empty slot is an all-zero row (real boxes have positive
+          sizes, so it is unambiguous).
+Action: MultiDiscrete([N, O, L, W]) = (buffer slot, index into `scenario.orientations`, x, y).
+
+A step asks the mask provider for the box's L x W feasible map, moves (x, y) to the nearest
+feasible cell (ties broken with the env's seeded RNG), drops the box there and lets the stability
+oracle judge it (with the scenario's placement noise unless `noise=False`). Reward is
+stable * V_box / V_pallet. Choosing an empty slot earns `empty_slot_penalty` (the scenario's, -1 in
+the presets) and, only with `end_on_empty_slot=True`, ends the episode with reason "empty_slot".
+Episodes end with "infeasible" (no feasible cell), "unstable" (the oracle's verdict) or "success"
+(every box placed), and are truncated after `max_steps` steps (default: 2 x the number of boxes).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from pallet_suite.boxes import BoxSequence
+from pallet_suite.envs.projection import nearest_feasible
+from pallet_suite.errors import PalletError
+from pallet_suite.masks.base import MaskProvider
+from pallet_suite.masks.registry import make_mask
+from pallet_suite.pallet import PalletState
+from pallet_suite.physics.oracle import StabilityOracle, Verdict, commit
+from pallet_suite.planners.base import PlanningState
+from pallet_suite.scenario import Scenario, load_scenario
+
+CHOICES = ("policy", "random")
+
+
+def _resolve(preset: str | None, scenario: Scenario | str | Path | None) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if scenario is not None:
+        return load_scenario(path=scenario)
+    return load_scenario(preset=preset or "paper")
+
+
+class PalletEnv(gym.Env):
+    """Online palletizing with a buffer, a pluggable action mask and a physics stability check."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, preset: str | None = None, scenario: Scenario | str | Path | None = None,
+                 mask: str | MaskProvider = "none", mask_checkpoint: str | Path | None = None,
+                 seed: int | None = None, max_steps: int | None = None,
+                 empty_slot_penalty: float | None = None, end_on_empty_slot: bool = False,
+                 selection: str = "policy", placement: str = "policy", noise: bool = True) -> None:
+        if selection not in CHOICES or placement not in CHOICES:
+            raise PalletError(f"selection and placement must be one of {CHOICES}, got {selection!r}, {placement!r}")
+        self.scenario = _resolve(preset, scenario)
+        sc = self.scenario
+        self.mask = mask if isinstance(mask, MaskProvider) else make_mask(mask, sc, mask_checkpoint, seed or 0)
+        self.max_steps = max_steps if max_steps is not None else 2 * len(sc.boxes)
+        if self.max_steps < 1:
+            raise PalletError(f"max_steps must be positive, got {self.max_steps}")
+        self.empty_slot_penalty = sc.empty_slot_penalty if empty_slot_penalty is None else float(empty_slot_penalty)
+        self.end_on_empty_slot, self.selection, self.placement, self.noise = (
+            end_on_empty_slot, selection, placement, noise)
+        self.oracle = StabilityOracle(sc)
+        length, width, height = sc.grid_shape
+        n = sc.buffer_size
+        self.observation_space = spaces.Dict({
+            "pallet": spaces.Box(0.0, 1.0, (2, length, width, height), np.float32),
+            "buffer": spaces.Box(0.0, 1.0, (n, 5), np.float32),
+        })
+        self.action_space = spaces.MultiDiscrete([n, len(sc.orientations), length, width])
+        types = sc.box_types
+        self._voxel_scale = np.array([max(b.density for b in types), max(b.rigidity for b in types)],
+                                     np.float32)[:, None, None, None]
+        size_scale = max(sc.pallet_size[0], sc.pallet_size[1], sc.max_height)
+        self._buffer_scale = np.array([size_scale] * 3 + list(self._voxel_scale.ravel()), np.float32)
+        self._seed = seed
+        self.state: PalletState | None = None
+        self.sequence: BoxSequence | None = None
+
+    # ---- gymnasium API ----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        if seed is None and self._seed is not None:
+            seed, self._seed = self._seed, None
+        super().reset(seed=seed)
+        self.state = PalletState(self.scenario)
+        self.sequence = BoxSequence(self.scenario.boxes, self.scenario.buffer_size, self.np_random)
+        self.steps = 0
+        return self._observation(), self._info(None)
+
+    def step(self, action) -> tuple[dict, float, bool, bool, dict]:
+        slot, orientation_index, x, y = (int(a) for a in np.asarray(action).ravel())
+        self.steps += 1
+        slot = self._select(slot)
+        box = self.sequence.buffer[slot]
+        if box is None:
+            done = self.end_on_empty_slot
+            return self._finish(self.empty_slot_penalty, "empty_slot" if done else None, done,
+                                slot=slot, chosen=(x, y))
+        orientation = self.scenario.orientations[orientation_index]
+        feasible = self.placement_mask(slot, orientation_index)
+        used = self._place_cell(feasible, (x, y))
+        if used is None:
+            return self._finish(0.0, "infeasible", True, slot=slot, chosen=(x, y))
+        placed = self.state.candidate(box, orientation, *used)
+        verdict = self.oracle.judge(self.state, placed, self.np_random if self.noise else None)
+        if not verdict.stable:
+            return self._finish(0.0, "unstable", True, slot=slot, chosen=(x, y), used=used, verdict=verdict)
+        commit(self.state, placed, verdict)
+        self.sequence.take(slot)
+        reward = box.volume / self.scenario.pallet_volume
+        done = self.sequence.remaining == 0
+        return self._finish(reward, "success" if done else None, done, slot=slot, chosen=(x, y), used=used,
+                            verdict=verdict)
+
+    # ---- helpers other code uses -------------------------------------------------------
+    def placement_mask(self, slot: int, orientation_index: int) -> np.ndarray:
+        """bool[L, W]: cells the mask provider allows for the box in `slot`; all False for an empty slot.
+
+        The provider's map is intersected with the on-pallet, under-height cells, so every allowed
+        cell is a valid drop (MaskablePPO and planners can use this directly).
+        """
+        box = self.sequence.buffer[slot]
+        if box is None:
+            return np.zeros(self.scenario.grid_shape[:2], dtype=bool)
+        orientation = self.scenario.orientations[orientation_index]
+        space = self.state.feasible_space(self.state.extent(box, orientation))
+        return np.asarray(self.mask.feasible(self.state, box, orientation), dtype=bool) & space
+
+    def planning_state(self) -> PlanningState:
+        """The pallet and buffer as a planner sees them."""
+        return PlanningState(self.state, self.sequence.buffer)
+
+    # ---- internals ---------------------------------------------------------------------
+    def _select(self, slot: int) -> int:
+        if self.selection == "policy":
+            return slot
+        filled = [i for i, b in enumerate(self.sequence.buffer) if b is not None]
+        return int(filled[self.np_random.integers(len(filled))])
+
+    def _place_cell(self, feasible: np.ndarray, chosen: tuple[int, int]) -> tuple[int, int] | None:
+        if self.placement == "policy":
+            return nearest_feasible(feasible, chosen, self.np_random)
+        cells = np.argwhere(feasible)
+        if len(cells) == 0:
+            return None
+        x, y = cells[self.np_random.integers(len(cells))]
+        return int(x), int(y)
+
+    def _finish(self, reward: float, end_reason: str | None, terminated: bool, *, slot: int,
+                chosen: tuple[int, int], used: tuple[int, int] | None = None,
+                verdict: Verdict | None = None) -> tuple[dict, float, bool, bool, dict]:
+        truncated = not terminated and self.steps >= self.max_steps
+        info = self._info(end_reason)
+        info.update(slot=slot, chosen_cell=chosen, used_cell=used,
+                    verdict=None if verdict is None else verdict.as_dict())
+        return self._observation(), float(reward), terminated, truncated, info
+
+    def _info(self, end_reason: str | None) -> dict[str, Any]:
+        return {"end_reason": end_reason, "utilization": self.state.utilization, "placed": len(self.state.placed)}
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        pallet = self.state.voxels / self._voxel_scale
+        buffer = np.zeros((self.scenario.buffer_size, 5), np.float32)
+        for i, box in enumerate(self.sequence.buffer):
+            if box is not None:
+                buffer[i] = box.features() / self._buffer_scale
+        return {"pallet": pallet.astype(np.float32), "buffer": buffer}
+

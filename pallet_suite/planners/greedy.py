@@ -1,0 +1,212 @@
+"""The physics-aware greedy planner and the paper's two ablations built on it.
+
+Greedy score of dropping a box (slot, orientation) at a cell, over the heuristic mask's cells,
+higher is better (every term is scaled to about [0, 1]):
+
+  + w_contact  * side contact: share of the box's side area touching walls or neighbours
+  - w_top      * top height / H          (fill low, layer by layer)
+  - w_gap      * empty volume trapped under the box / box volume
+  - w_bl       * (x + y) / (L + W)       (pack from one corner)
+  - w_headroom * unusable headroom: 0 < H - top < the smallest remaining box side
+  + w_hard     * strength * (1 - top / H) (heavy, hard boxes go low and go first)
+  - w_soft_low * (1 - strength) * hard boxes still to come * [box on the floor or on a hard top]
+    (soft boxes stack on soft ones, so they do not take room a hard box needs below it)
+
+`strength` is the box's density x rigidity over the catalog's largest. The best `verify` candidates
+are then dropped in the stability oracle `samples` times with the scenario's placement noise (the
+planner's own seeded draws) and the first one that stays well inside the scenario's thresholds (half
+of each) in every sample is chosen; failing that the first stable one; failing that the
+best-scored one.
+"""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from pallet_suite.masks.geometric import HeuristicMask
+from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.planners.base import Placement, Planner, PlanningState
+from pallet_suite.planners.options import Option, enumerate_options, filled_slots, give_up
+from pallet_suite.planners.rules import bottom_left
+from pallet_suite.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class GreedyWeights:
+    """Weights of the greedy score (see the module docstring)."""
+
+    contact: float = 1.0
+    top: float = 1.0
+    gap: float = 2.0
+    bottom_left: float = 0.3
+    headroom: float = 1.0
+    hard: float = 1.0
+    soft_low: float = 1.0
+
+
+class GreedyPlanner(Planner):
+    """Maximises the greedy score over every box, orientation and heuristic-feasible cell, checked by physics."""
+
+    name = "greedy"
+
+    def __init__(self, scenario: Scenario, seed: int = 0, weights: GreedyWeights = GreedyWeights(),
+                 verify: int = 6, samples: int = 2) -> None:
+        self.scenario, self.weights, self.verify, self.samples = scenario, weights, verify, samples
+        self.mask = HeuristicMask()
+        self.oracle = StabilityOracle(scenario)
+        catalog = scenario.box_types
+        top = max(b.density * b.rigidity for b in catalog)
+        self.strength = {b: b.density * b.rigidity / top for b in catalog}
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def plan(self, state: PlanningState) -> Placement:
+        options = self.choices(state)
+        ranked = self.rank(state, options)
+        return self.check(state, ranked) if ranked else give_up(state)
+
+    def choices(self, state: PlanningState) -> list[Option]:
+        """The options the planner chooses among (all of them; ablations narrow this)."""
+        return enumerate_options(state, self.mask)
+
+    def rank(self, state: PlanningState, options: list[Option]) -> list[tuple[float, Option, int, int]]:
+        """The best `verify` (score, option, x, y), best first."""
+        context = _Context.of(state, self)
+        scored = []
+        for option in options:
+            score = np.where(option.feasible, self.score(state, option, context), -np.inf)
+            flat = np.argsort(score, axis=None)[::-1][:self.verify]
+            for index in flat:
+                x, y = np.unravel_index(int(index), score.shape)
+                if np.isfinite(score[x, y]):
+                    scored.append((float(score[x, y]), option, int(x), int(y)))
+        scored.sort(key=lambda item: -item[0])
+        return scored[:self.verify]
+
+    def score(self, state: PlanningState, option: Option, context: "_Context") -> np.ndarray:
+        """float[L, W] greedy score of each cell for this option."""
+        pallet, w = state.pallet, self.weights
+        length, width, height = pallet.shape
+        lx, ly, lz = option.extent
+        n, m = length - lx + 1, width - ly + 1
+        score = np.full((length, width), -np.inf)
+        if n <= 0 or m <= 0:
+            return score
+        drop = option.drop[:n, :m].astype(np.float64)
+        top = drop + lz
+        under = sliding_window_view(pallet.heightmap, (lx, ly))
+        gap = (drop[:, :, None, None] - under).sum(axis=(2, 3)) / (lx * ly * lz)
+        contact = _side_contact(pallet.heightmap, option.extent, drop, height)
+        headroom = height - top
+        wasted = ((headroom > 0) & (headroom < context.smallest_side)) * headroom / height
+        strength = self.strength.get(option.box, 1.0)
+        surface = _surface_strength(pallet.voxels[1], option.extent, drop, context.hard_rigidity)
+        soft_low = (1.0 - strength) * context.hard_left * ((drop == 0) | surface)
+        score[:n, :m] = (w.contact * contact - w.top * top / height - w.gap * gap
+                         - w.bottom_left * bottom_left((length, width))[:n, :m] - w.headroom * wasted
+                         + w.hard * strength * (1 - top / height) - w.soft_low * soft_low)
+        return score
+
+    def check(self, state: PlanningState, ranked: list[tuple[float, Option, int, int]]) -> Placement:
+        """The first candidate that physics keeps well inside the thresholds (see the module docstring)."""
+        pallet, limits = state.pallet, self.scenario.thresholds
+        first_stable = None
+        for _, option, x, y in ranked:
+            candidate = pallet.candidate(option.box, option.orientation, x, y)
+            verdicts = [self.oracle.judge(pallet, candidate, self.rng) for _ in range(self.samples)]
+            if not all(v.stable for v in verdicts):
+                continue
+            if all(v.drift < limits.drift / 2 and v.tilt_deg < limits.tilt_deg / 2 and v.sink < limits.sink / 2
+                   for v in verdicts):
+                return option.placement(x, y)
+            first_stable = first_stable or option.placement(x, y)
+        if first_stable is not None:
+            return first_stable
+        _, option, x, y = ranked[0]
+        return option.placement(x, y)
+
+
+@dataclass(frozen=True)
+class _Context:
+    """Per-step facts the score needs: boxes still to come and the catalog's hardness split."""
+
+    smallest_side: float
+    hard_left: float
+    hard_rigidity: float
+
+    @classmethod
+    def of(cls, state: PlanningState, planner: GreedyPlanner) -> "_Context":
+        scenario = state.pallet.scenario
+        placed = Counter(p.box for p in state.pallet.placed)
+        left = Counter({box: count - placed[box] for box, count in scenario.catalog})
+        remaining = [box for box, count in left.items() if count > 0]
+        resolution = scenario.resolution
+        smallest = min((min(b.size) / resolution for b in remaining), default=0.0)
+        hard = [b for b in scenario.box_types if planner.strength[b] >= 0.5]
+        total_hard = sum(count for box, count in scenario.catalog if box in hard)
+        hard_left = sum(left[b] for b in hard) / total_hard if total_hard else 0.0
+        rigidity = min((b.rigidity for b in hard), default=np.inf)
+        return cls(smallest, hard_left, rigidity)
+
+
+def _side_contact(heightmap: np.ndarray, extent: tuple[int, int, int], drop: np.ndarray, height: int) -> np.ndarray:
+    """float[n, m]: share of the box's four side faces touching a wall or a neighbouring stack."""
+    lx, ly, lz = extent
+    padded = np.pad(heightmap, 1, constant_values=height * 4)
+    n, m = drop.shape
+
+    def touch(strips: np.ndarray) -> np.ndarray:
+        # strips: (n, m, k) neighbour heights along one side -> summed touching height per cell.
+        return np.clip(strips - drop[:, :, None], 0, lz).sum(axis=2)
+
+    rows = sliding_window_view(padded, (1, ly))[:, :, 0, :]   # (L+2, W+3-ly, ly)
+    cols = sliding_window_view(padded, (lx, 1))[:, :, :, 0]   # (L+3-lx, W+2, lx)
+    left = touch(rows[0:n, 1:m + 1])
+    right = touch(rows[lx + 1:lx + 1 + n, 1:m + 1])
+    front = touch(cols[1:n + 1, 0:m])
+    back = touch(cols[1:n + 1, ly + 1:ly + 1 + m])
+    return (left + right + front + back) / (2 * (lx + ly) * lz)
+
+
+def _surface_strength(rigidity: np.ndarray, extent: tuple[int, int, int], drop: np.ndarray,
+                      hard_rigidity: float) -> np.ndarray:
+    """bool[n, m]: the box would rest on a hard box's top (the voxel under its footprint centre)."""
+    lx, ly, _ = extent
+    n, m = drop.shape
+    cx, cy = np.meshgrid(np.arange(n) + lx // 2, np.arange(m) + ly // 2, indexing="ij")
+    z = np.clip(drop.astype(int) - 1, 0, None)
+    below = rigidity[cx, cy, z]
+    return (drop > 0) & (below >= hard_rigidity)
+
+
+class RandomSelectionPlanner(GreedyPlanner):
+    """The paper's random-selection ablation: a uniformly random box, then the greedy orientation and cell."""
+
+    name = "random-selection"
+
+    def choices(self, state: PlanningState) -> list[Option]:
+        slots = filled_slots(state)
+        if not slots:
+            return []
+        slot = slots[int(self.rng.integers(len(slots)))]
+        return [o for o in enumerate_options(state, self.mask) if state.buffer[o.slot] == state.buffer[slot]]
+
+
+class RandomPlacementPlanner(GreedyPlanner):
+    """The paper's random-placement ablation: the greedy box and orientation, a uniformly random feasible cell."""
+
+    name = "random-placement"
+
+    def plan(self, state: PlanningState) -> Placement:
+        ranked = self.rank(state, self.choices(state))
+        if not ranked:
+            return give_up(state)
+        option = ranked[0][1]
+        cells = np.argwhere(option.feasible)
+        x, y = cells[int(self.rng.integers(len(cells)))]
+        return option.placement(x, y)
