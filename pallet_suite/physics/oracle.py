@@ -133,21 +133,22 @@ class CheckScene:
         unit = self.state.scenario.metres_per_unit
         max_steps = int(round(settle.max_time / TIMESTEP))
         min_steps = int(round(settle.min_time / TIMESTEP))
-        step = 0
-        metrics = (0.0, 0.0, 0.0, None)
-        calm = 0
+        step, calm = 0, 0
+        drift = tilt = sink = 0.0
+        reason = None  # the first threshold crossed decides the reason
         while step < max_steps:
             mujoco.mj_step(model, data, nstep=settle.check_every)
             step += settle.check_every
-            metrics = self._measure(reference, ref_top, ref_up, unit)
-            drift, tilt, sink, reason = metrics
-            if reason is not None and settle.early_exit:
+            drift, tilt, sink, crossed = self._measure(reference, ref_top, ref_up, unit)
+            reason = reason or crossed
+            if not settle.early_exit:
+                continue
+            if reason is not None:
                 break
-            if settle.early_exit and step >= min_steps:
+            if step >= min_steps:
                 calm = calm + 1 if self._calm() else 0
                 if calm >= 2:
                     break
-        drift, tilt, sink, reason = metrics
         settled = np.zeros((len(self.body_ids), POSE_WIDTH))
         for r, adr in enumerate(self.qpos_adr):
             settled[r, :7] = data.qpos[adr:adr + 7]

@@ -23,6 +23,10 @@ OPTION_ATTRS = {"timestep": f"{TIMESTEP}", "impratio": "20", "cone": "elliptic",
                 "viscosity": "0.00002", "integrator": "Euler"}
 LID_THICKNESS_M = 0.006
 GAP_M = 0.001
+# Cartons on a pallet stand with a little play between them: each collision box is this much
+# narrower than its grid cell footprint, so neighbours standing side by side do not grind against
+# each other (and do not cost the solver dozens of side contacts per box).
+SIDE_CLEARANCE_M = 0.002
 GRAVITY = 9.81
 
 
@@ -63,8 +67,10 @@ def box_body_xml(name: str, phys: BoxPhysics, pos, quat=(1.0, 0.0, 0.0, 0.0), *,
 
     A free box has a lid on a slide joint (`<name>_crush`, range [-travel, 0]); `crush` is the
     lid's starting position. A static box is one rigid geom of its current (crushed) height.
+    Collision geoms are SIDE_CLEARANCE_M narrower than the box in x and y.
     """
-    hx, hy, hz = phys.half_size
+    hz = phys.half_size[2]
+    hx, hy = (h - SIDE_CLEARANCE_M / 2 for h in phys.half_size[:2])
     fr = f"{friction} 0.005 0.0001"
     if not free:
         height = 2 * hz + crush
@@ -72,12 +78,15 @@ def box_body_xml(name: str, phys: BoxPhysics, pos, quat=(1.0, 0.0, 0.0, 0.0), *,
                 f'<geom name="{name}_geom" type="box" size="{hx:.9g} {hy:.9g} {height / 2:.9g}" '
                 f'pos="0 0 {height / 2:.9g}" friction="{fr}" rgba="{_vec(rgba)}"/></body>')
     lid = LID_THICKNESS_M
-    # The base stops `travel` short of the lid so a buckling lid has room to give way.
+    # The base stops `travel` short of the lid so a buckling lid has room to give way; its mass is
+    # set explicitly so base and lid weigh what the whole box does.
     base_h = 2 * hz - lid - phys.crush_travel_m
+    lid_mass = phys.density * 4 * phys.half_size[0] * phys.half_size[1] * lid
+    base_mass = phys.mass - lid_mass
     return (f'<body name="{name}" pos="{_vec(pos)}" quat="{_vec(quat)}">'
             f'<freejoint name="{name}_free"/>'
             f'<geom name="{name}_geom" type="box" size="{hx:.9g} {hy:.9g} {base_h / 2:.9g}" '
-            f'pos="0 0 {base_h / 2:.9g}" density="{phys.density:.9g}" friction="{fr}" rgba="{_vec(rgba)}"/>'
+            f'pos="0 0 {base_h / 2:.9g}" mass="{base_mass:.9g}" friction="{fr}" rgba="{_vec(rgba)}"/>'
             f'<geom name="{name}_shell" type="box" size="{hx:.9g} {hy:.9g} {phys.crush_travel_m / 2:.9g}" '
             f'pos="0 0 {base_h + phys.crush_travel_m / 2:.9g}" contype="0" conaffinity="0" mass="0" '
             f'rgba="{_vec(rgba)}"/>'
@@ -86,7 +95,7 @@ def box_body_xml(name: str, phys: BoxPhysics, pos, quat=(1.0, 0.0, 0.0, 0.0), *,
             f'ref="0" frictionloss="{phys.crush_capacity_n:.9g}" damping="{5.0 * phys.mass + 1.0:.9g}" '
             f'solreffriction="0.004 1" solimpfriction="0.999 0.9999 0.001"/>'
             f'<geom name="{name}_lid_geom" type="box" size="{hx:.9g} {hy:.9g} {lid / 2:.9g}" '
-            f'density="{phys.density:.9g}" friction="{fr}" rgba="{_vec(rgba)}"/>'
+            f'mass="{lid_mass:.9g}" friction="{fr}" rgba="{_vec(rgba)}"/>'
             f'</body></body>')
 
 

@@ -1,0 +1,51 @@
+import pytest
+import yaml
+
+from pallet_suite.errors import ScenarioError
+from pallet_suite.scenario import load_scenario, parse_scenario, preset_names
+
+
+def test_presets_load_and_paper_matches_table_one(paper):
+    assert {"paper", "real", "quick"} <= set(preset_names())
+    assert paper.grid_shape == (25, 25, 20)
+    assert paper.buffer_size == 5 and len(paper.orientations) == 6
+    assert sorted((b.size, b.density, b.rigidity, n) for b, n in paper.catalog) == [
+        ((6, 6, 4), 500, 0.5, 10), ((6, 6, 6), 500, 0.5, 10), ((6, 6, 6), 5000, 3, 10), ((8, 6, 6), 5000, 3, 10)]
+    assert paper.noise.xy_std == 0.05 and paper.noise.yaw_std_deg == 5
+    assert paper.max_reachable_utilization == pytest.approx(8640 / 12500)
+
+
+def test_real_preset_is_the_papers_cell():
+    real = load_scenario(preset="real")
+    assert real.grid_shape == (24, 24, 20) and real.buffer_size == 1
+    assert real.orientations == (0, 1)
+    assert len(real.boxes) == 9 and len(real.catalog) == 8
+
+
+def _paper_dict():
+    return yaml.safe_load(open("assets/scenarios/paper.yaml"))
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda d: d["pallet"].pop("length"), "pallet.length"),
+    (lambda d: d["pallet"].update(width=-3), "pallet.width"),
+    (lambda d: d["boxes"][1].update(density=float("nan")), "boxes[1].density"),
+    (lambda d: d["boxes"][0].update(size=[30, 6, 6]), "boxes[0].size"),
+    (lambda d: d["boxes"][2].update(count=0), "boxes[2].count"),
+    (lambda d: d.update(buffer_size="five"), "buffer_size"),
+    (lambda d: d.update(orientations="sideways"), "orientations"),
+    (lambda d: d["stability"].pop("sink"), "stability.sink"),
+    (lambda d: d["boxes"][0].update(size=[6.5, 6, 4]), "boxes[0].size"),
+])
+def test_invalid_scenarios_name_the_field(mutate, field):
+    data = _paper_dict()
+    mutate(data)
+    with pytest.raises(ScenarioError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        parse_scenario(data)
+
+
+def test_unknown_preset_and_missing_file():
+    with pytest.raises(ScenarioError, match="unknown preset 'nope'"):
+        load_scenario(preset="nope")
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(path="/nonexistent.yaml")
