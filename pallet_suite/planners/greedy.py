@@ -9,8 +9,9 @@ higher is better (every term is scaled to about [0, 1]):
   - w_bl       * (x + y) / (L + W)       (pack from one corner)
   - w_headroom * unusable headroom: 0 < H - top < the smallest remaining box side
   + w_hard     * strength * (1 - top / H) (heavy, hard boxes go low and go first)
-  - w_soft_low * (1 - strength) * hard boxes still to come * [box on the floor or on a hard top]
+  - w_soft_low * (1 - strength) * hard boxes still to come * (share resting on the floor or hard tops)
     (soft boxes stack on soft ones, so they do not take room a hard box needs below it)
+  - w_crush    * strength * share of the footprint resting on soft tops (a heavy box crushes them)
 
 `strength` is the box's density x rigidity over the catalog's largest. The best `verify` candidates
 are then dropped in the stability oracle `samples` times with the scenario's placement noise (the
@@ -45,6 +46,7 @@ class GreedyWeights:
     headroom: float = 1.0
     hard: float = 1.0
     soft_low: float = 1.0
+    crush: float = 3.0
 
 
 class GreedyPlanner(Planner):
@@ -105,11 +107,12 @@ class GreedyPlanner(Planner):
         headroom = height - top
         wasted = ((headroom > 0) & (headroom < context.smallest_side)) * headroom / height
         strength = self.strength.get(option.box, 1.0)
-        surface = _surface_strength(pallet.voxels[1], option.extent, drop, context.hard_rigidity)
-        soft_low = (1.0 - strength) * context.hard_left * ((drop == 0) | surface)
+        on_soft, on_hard = _support_shares(pallet, option.extent, drop, context.hard_rigidity)
+        soft_low = (1.0 - strength) * context.hard_left * np.where(drop == 0, 1.0, on_hard)
         score[:n, :m] = (w.contact * contact - w.top * top / height - w.gap * gap
                          - w.bottom_left * bottom_left((length, width))[:n, :m] - w.headroom * wasted
-                         + w.hard * strength * (1 - top / height) - w.soft_low * soft_low)
+                         + w.hard * strength * (1 - top / height) - w.soft_low * soft_low
+                         - w.crush * strength * on_soft)
         return score
 
     def check(self, state: PlanningState, ranked: list[tuple[float, Option, int, int]]) -> Placement:
@@ -173,15 +176,20 @@ def _side_contact(heightmap: np.ndarray, extent: tuple[int, int, int], drop: np.
     return (left + right + front + back) / (2 * (lx + ly) * lz)
 
 
-def _surface_strength(rigidity: np.ndarray, extent: tuple[int, int, int], drop: np.ndarray,
-                      hard_rigidity: float) -> np.ndarray:
-    """bool[n, m]: the box would rest on a hard box's top (the voxel under its footprint centre)."""
+def _support_shares(pallet, extent: tuple[int, int, int], drop: np.ndarray,
+                    hard_rigidity: float) -> tuple[np.ndarray, np.ndarray]:
+    """(soft share, hard share) of the footprint resting on soft / hard box tops, float[n, m] each."""
+    heightmap = pallet.heightmap
+    columns = np.indices(heightmap.shape)
+    top_rigidity = pallet.voxels[1][columns[0], columns[1], np.clip(heightmap - 1, 0, None)]
+    hard_top = (heightmap > 0) & (top_rigidity >= hard_rigidity)
+    soft_top = (heightmap > 0) & ~hard_top
     lx, ly, _ = extent
-    n, m = drop.shape
-    cx, cy = np.meshgrid(np.arange(n) + lx // 2, np.arange(m) + ly // 2, indexing="ij")
-    z = np.clip(drop.astype(int) - 1, 0, None)
-    below = rigidity[cx, cy, z]
-    return (drop > 0) & (below >= hard_rigidity)
+    touching = sliding_window_view(heightmap, (lx, ly)) == drop[:, :, None, None]
+    area = lx * ly
+    soft = (touching & sliding_window_view(soft_top, (lx, ly))).sum(axis=(2, 3)) / area
+    hard = (touching & sliding_window_view(hard_top, (lx, ly))).sum(axis=(2, 3)) / area
+    return soft, hard
 
 
 class RandomSelectionPlanner(GreedyPlanner):
