@@ -1,0 +1,1 @@
+"""robosuite task classes (one per file); importing a module registers its class with robosuite."""

@@ -1,0 +1,340 @@
+"""`Palletize`: a single arm with a suction cup moves boxes from a buffer table onto a pallet.
+
+Built from the shared physics: every box is `pallet_suite.physics.scene.box_body_xml` (the same
+crush lid, densities and friction as the teleport oracle) and robosuite's global options equal
+`OPTION_ATTRS`, so a box carried and released by the arm settles as a teleported one does.
+
+Layout (world frame, metres): the robot base at the origin facing +x; the pallet in front, its
+(0, 0) corner at `pallet_origin` (the teleport oracle's frame, top face); the buffer table to the
+robot's left (+y), one slot per buffer entry. Boxes not yet delivered wait off-scene and are put
+on their slot when it frees up (the infeed conveyor).
+
+Action: the arm controller's action (OSC pose by default) plus one grip channel: > 0 turns the
+vacuum on. Vacuum is a weld equality between the eef body and a box, switched on when the cup face
+is within `SEAL_GAP` of a box top inside its footprint, off when the channel goes <= 0. While a box
+is held its weight is carried through the arm's joints (payload compensation, as a UR controller
+does with its payload setting), since robosuite's OSC only compensates the arm's own gravity.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+from robosuite.controllers import load_composite_controller_config
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.tasks import ManipulationTask
+from robosuite.utils.observables import Observable, sensor
+
+import pallet_suite.arm.models  # noqa: F401  (registers SuctionGripper with robosuite)
+from pallet_suite.arm.models import CrushableBox, PalletArena
+from pallet_suite.boxes import BoxSequence
+from pallet_suite.errors import PalletError
+from pallet_suite.pallet import PalletState, PlacedBox
+from pallet_suite.physics.scene import GRAVITY, OPTION_ATTRS, box_physics
+from pallet_suite.scenario import Scenario, load_scenario, parse_scenario
+
+SEAL_GAP = 0.01          # m: cup face to box top distance at which the vacuum seals
+PALLET_HEIGHT = 0.70     # m: pallet top above the floor (robot base is at 0.912 on its mount)
+PALLET_NEAR_X = 0.18     # m: pallet edge nearest the robot base
+PARK = np.array([-3.0, 3.0, 0.0])
+SOFT_RGBA, HARD_RGBA = (0.85, 0.72, 0.45, 1.0), (0.55, 0.35, 0.2, 1.0)
+
+
+def as_scenario(scenario: str | dict | Scenario) -> Scenario:
+    """A Scenario from a preset name, a scenario mapping (as `Scenario.to_dict()`), or itself."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, str):
+        return load_scenario(preset=scenario)
+    if isinstance(scenario, dict):
+        return parse_scenario(scenario)
+    raise PalletError(f"scenario must be a preset name, a mapping or a Scenario, got {type(scenario).__name__}")
+
+
+class Palletize(ManipulationEnv):
+    """Palletize the scenario's boxes with one arm; see the module docstring for layout and action.
+
+    Args:
+        robots: a single-arm robot name ("UR5e", "Panda", ...).
+        scenario: preset name, scenario mapping or Scenario (default the `real` preset).
+        Other arguments are robosuite's; the defaults are headless, no cameras, OSC pose control.
+    """
+
+    def __init__(self, robots="UR5e", scenario: str | dict | Scenario = "real", env_configuration="default",
+                 controller_configs=None, gripper_types="SuctionGripper", base_types="default",
+                 initialization_noise=None, use_camera_obs=False, has_renderer=False,
+                 has_offscreen_renderer=False, render_camera="frontview", render_collision_mesh=False,
+                 render_visual_mesh=True, render_gpu_device_id=-1, control_freq=20, lite_physics=True,
+                 horizon=100000, ignore_done=True, hard_reset=False, camera_names="frontview",
+                 camera_heights=240, camera_widths=320, camera_depths=False, camera_segmentations=None,
+                 renderer="mjviewer", renderer_config=None, seed=None):
+        self.scenario = as_scenario(scenario)
+        self.box_types = self.scenario.boxes
+        self._layout()
+        if controller_configs is None:
+            robot = robots if isinstance(robots, str) else robots[0]
+            controller_configs = load_composite_controller_config(controller="BASIC", robot=robot)
+        self.held: int | None = None
+        super().__init__(robots=robots, env_configuration=env_configuration, controller_configs=controller_configs,
+                         base_types=base_types, gripper_types=gripper_types,
+                         initialization_noise=initialization_noise, use_camera_obs=use_camera_obs,
+                         has_renderer=has_renderer, has_offscreen_renderer=has_offscreen_renderer,
+                         render_camera=render_camera, render_collision_mesh=render_collision_mesh,
+                         render_visual_mesh=render_visual_mesh, render_gpu_device_id=render_gpu_device_id,
+                         control_freq=control_freq, lite_physics=lite_physics, horizon=horizon,
+                         ignore_done=ignore_done, hard_reset=hard_reset, camera_names=camera_names,
+                         camera_heights=camera_heights, camera_widths=camera_widths, camera_depths=camera_depths,
+                         camera_segmentations=camera_segmentations, renderer=renderer,
+                         renderer_config=renderer_config, seed=seed)
+
+    # ---- layout --------------------------------------------------------------------------
+    def _layout(self) -> None:
+        scenario = self.scenario
+        metres = scenario.metres_per_unit
+        self.pallet_size_m = np.array(scenario.pallet_size) * metres
+        self.pallet_origin = np.array([PALLET_NEAR_X, -self.pallet_size_m[1] / 2, PALLET_HEIGHT])
+        phys = [box_physics(scenario, box, 0) for box in self.box_types]
+        slot_pitch = max(2 * max(p.half_size[0] for p in phys), 0.1) + 0.05
+        depth = max(2 * max(p.half_size[1] for p in phys), 0.1) + 0.05
+        n = scenario.buffer_size
+        self.table_half_size = np.array([slot_pitch * n / 2, depth / 2])
+        self.table_center = np.array([0.0, 0.28 + depth / 2 + 0.05, PALLET_HEIGHT])
+        self.slot_positions = np.array([[self.table_center[0] - slot_pitch * (n - 1) / 2 + slot_pitch * k,
+                                         self.table_center[1], PALLET_HEIGHT] for k in range(n)])
+
+    def pallet_to_world(self, pos) -> np.ndarray:
+        """World position of a point given in the pallet (teleport oracle) frame."""
+        return np.asarray(pos, dtype=float) + self.pallet_origin
+
+    # ---- model ---------------------------------------------------------------------------
+    def _load_model(self) -> None:
+        super()._load_model()
+        self.robots[0].robot_model.set_base_xpos([0.0, 0.0, 0.0])
+        arena = PalletArena(self.pallet_origin, self.pallet_size_m, self.table_center, self.table_half_size)
+        arena.set_origin([0, 0, 0])
+        self.boxes = []
+        for i, box in enumerate(self.box_types):
+            rgba = SOFT_RGBA if box.rigidity < 1.0 else HARD_RGBA
+            self.boxes.append(CrushableBox(f"b{i}", box_physics(self.scenario, box, 0), self.scenario.friction, rgba))
+        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
+                                      mujoco_objects=self.boxes)
+        eef = self.robots[0].gripper["right"].important_sites["grip_site"]
+        self._eef_site_name = eef
+        eef_body = self.robots[0].gripper["right"].naming_prefix + "eef"
+        for obj in self.boxes:
+            self.model.equality.append(ET.Element("weld", name=f"{obj.name}_vacuum", body1=eef_body,
+                                                  body2=obj.body_name, active="false",
+                                                  solref="0.01 1"))
+        self._eef_body_name = eef_body
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        model = self.sim.model._model
+        self.box_body_ids = np.array([model.body(b.body_name).id for b in self.boxes])
+        self.box_qpos_adr = np.array([model.jnt_qposadr[model.joint(b.free_joint).id] for b in self.boxes])
+        self.box_dof_adr = np.array([model.jnt_dofadr[model.joint(b.free_joint).id] for b in self.boxes])
+        self.box_crush_adr = np.array([model.jnt_qposadr[model.joint(b.crush_joint).id] for b in self.boxes])
+        self.box_crush_dof = np.array([model.jnt_dofadr[model.joint(b.crush_joint).id] for b in self.boxes])
+        self.weld_ids = np.array([model.equality(f"{b.name}_vacuum").id for b in self.boxes])
+        self.eef_body_id = model.body(self._eef_body_name).id
+        self.eef_site_id = model.site(self._eef_site_name).id
+        self.arm_dofs = np.array(self.robots[0]._ref_joint_vel_indexes)
+        self.box_masses = np.array([model.body_subtreemass[i] for i in self.box_body_ids])
+        self.check_options()
+
+    def check_options(self) -> None:
+        """Raise if robosuite's global physics options differ from the shared OPTION_ATTRS."""
+        opt = self.sim.model._model.opt
+        expected = {"timestep": opt.timestep, "impratio": opt.impratio, "density": opt.density,
+                    "viscosity": opt.viscosity}
+        for key, value in expected.items():
+            if abs(float(OPTION_ATTRS[key]) - value) > 1e-12:
+                raise PalletError(f"robosuite option {key}={value} differs from the shared physics "
+                                  f"({OPTION_ATTRS[key]}); arm and teleport verdicts would disagree")
+        if opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC or opt.integrator != mujoco.mjtIntegrator.mjINT_EULER:
+            raise PalletError("robosuite cone/integrator differ from the shared physics options")
+
+    # ---- episode -------------------------------------------------------------------------
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        data = self.sim.data._data
+        data.eq_active[self.weld_ids] = 0
+        self.held = None
+        self.pallet = PalletState(self.scenario)
+        self.pallet_bodies: list[int] = []
+        # Items are body indices into self.boxes / self.box_types (BoxSequence only orders and buffers).
+        self.sequence = BoxSequence(list(range(len(self.boxes))), self.scenario.buffer_size, self.rng)
+        for i in range(len(self.boxes)):
+            self.set_box_pose(i, PARK + np.array([-0.5 * i, 0.0, 0.0]))
+        for slot in range(self.scenario.buffer_size):
+            self.deliver(slot)
+        self.sim.forward()
+
+    def set_box_pose(self, index: int, pos, quat=(1.0, 0.0, 0.0, 0.0), crush: float = 0.0) -> None:
+        """Teleport box `index` (bottom-centre position, world frame) and zero its velocity."""
+        data = self.sim.data._data
+        adr, dof = self.box_qpos_adr[index], self.box_dof_adr[index]
+        data.qpos[adr:adr + 3] = pos
+        data.qpos[adr + 3:adr + 7] = quat
+        data.qpos[self.box_crush_adr[index]] = crush
+        data.qvel[dof:dof + 6] = 0.0
+        data.qvel[self.box_crush_dof[index]] = 0.0
+
+    def deliver(self, slot: int) -> None:
+        """Put the box now in buffer `slot` (if any) onto its place on the buffer table."""
+        index = self.sequence.buffer[slot]
+        if index is not None:
+            self.set_box_pose(index, self.slot_positions[slot] + np.array([0.0, 0.0, 0.0005]))
+
+    @property
+    def buffer(self) -> tuple:
+        """The buffer as Box types (None for an empty slot), what a planner sees."""
+        return tuple(None if i is None else self.box_types[i] for i in self.sequence.buffer)
+
+    # ---- box state -----------------------------------------------------------------------
+    def box_pose(self, index: int) -> np.ndarray:
+        """World pose of box `index`: bottom-centre position, quaternion (w, x, y, z), lid crush (m)."""
+        data = self.sim.data._data
+        adr = self.box_qpos_adr[index]
+        return np.concatenate([data.qpos[adr:adr + 7], [data.qpos[self.box_crush_adr[index]]]])
+
+    def box_top_center(self, index: int) -> np.ndarray:
+        data = self.sim.data._data
+        body = self.box_body_ids[index]
+        height = 2 * self.boxes[index].phys.half_size[2] + data.qpos[self.box_crush_adr[index]]
+        return data.xpos[body] + data.xmat[body].reshape(3, 3)[:, 2] * height
+
+    @property
+    def eef_pos(self) -> np.ndarray:
+        return np.array(self.sim.data._data.site_xpos[self.eef_site_id])
+
+    @property
+    def eef_mat(self) -> np.ndarray:
+        return np.array(self.sim.data._data.site_xmat[self.eef_site_id]).reshape(3, 3)
+
+    def oracle_pose(self, index: int, orientation: int) -> np.ndarray:
+        """Pose of box `index` in the teleport oracle's convention: pallet frame, and the yaw of
+        orientation 1 taken out (the oracle builds that box with swapped x/y sizes instead)."""
+        pose = self.box_pose(index)
+        pose[:3] -= self.pallet_origin
+        if orientation == 1:
+            quat = np.zeros(4)
+            mujoco.mju_mulQuat(quat, pose[3:7], np.array([np.cos(-np.pi / 4), 0.0, 0.0, np.sin(-np.pi / 4)]))
+            pose[3:7] = quat
+        return pose
+
+    def commit_placement(self, slot: int, placed: PlacedBox, body: int) -> None:
+        """Adopt the arm's settled poses as the pallet state, add `placed`, refill buffer `slot`."""
+        for row, index in enumerate(self.pallet_bodies):
+            self.pallet.poses[row] = self.oracle_pose(index, self.pallet.placed[row].orientation)
+        self.pallet.add(placed, self.oracle_pose(body, placed.orientation))
+        self.pallet_bodies.append(body)
+        self.sequence.take(slot)
+        self.deliver(slot)
+        self.sim.forward()
+
+    # ---- action: arm controller + vacuum ---------------------------------------------------
+    @property
+    def action_spec(self):
+        low, high = super().action_spec
+        return np.concatenate([low, [-1.0]]), np.concatenate([high, [1.0]])
+
+    @property
+    def action_dim(self) -> int:
+        return self._action_dim + 1
+
+    def _pre_action(self, action, policy_step=False) -> None:
+        action = np.asarray(action, dtype=float)
+        if len(action) != self.action_dim:
+            raise PalletError(f"Palletize expects {self.action_dim} action entries (arm + grip), got {len(action)}")
+        cutoff = 0
+        for robot in self.robots:
+            robot.control(action[cutoff:cutoff + robot.action_dim], policy_step=policy_step)
+            cutoff += robot.action_dim
+        if policy_step:
+            self._update_vacuum(action[-1] > 0)
+        self._compensate_payload()
+
+    def _update_vacuum(self, on: bool) -> None:
+        data = self.sim.data._data
+        if not on:
+            if self.held is not None:
+                data.eq_active[self.weld_ids[self.held]] = 0
+                self.held = None
+            return
+        if self.held is not None:
+            return
+        index = self._box_under_cup()
+        if index is None:
+            return
+        model = self.sim.model._model
+        eq = self.weld_ids[index]
+        # relpose = pose of the box frame in the eef frame at the moment the seal forms.
+        eef_pos, eef_quat = data.xpos[self.eef_body_id], data.xquat[self.eef_body_id]
+        box_body = self.box_body_ids[index]
+        inv = np.zeros(4)
+        mujoco.mju_negQuat(inv, eef_quat)
+        rel_pos = np.zeros(3)
+        mujoco.mju_rotVecQuat(rel_pos, data.xpos[box_body] - eef_pos, inv)
+        rel_quat = np.zeros(4)
+        mujoco.mju_mulQuat(rel_quat, inv, data.xquat[box_body])
+        model.eq_data[eq, 0:3] = 0.0
+        model.eq_data[eq, 3:6] = rel_pos
+        model.eq_data[eq, 6:10] = rel_quat
+        model.eq_data[eq, 10] = 1.0
+        data.eq_active[eq] = 1
+        self.held = index
+
+    def _box_under_cup(self) -> int | None:
+        """The box whose top face the cup is on (within SEAL_GAP, inside the footprint), if any."""
+        cup = self.eef_pos
+        data = self.sim.data._data
+        for index, obj in enumerate(self.boxes):
+            body = self.box_body_ids[index]
+            mat = data.xmat[body].reshape(3, 3)
+            local = mat.T @ (cup - self.box_top_center(index))
+            hx, hy, _ = obj.phys.half_size
+            if abs(local[2]) <= SEAL_GAP and abs(local[0]) < hx and abs(local[1]) < hy:
+                return index
+        return None
+
+    def _compensate_payload(self) -> None:
+        data, model = self.sim.data._data, self.sim.model._model
+        data.qfrc_applied[self.arm_dofs] = 0.0
+        if self.held is None:
+            return
+        body = self.box_body_ids[self.held]
+        jacp = np.zeros((3, model.nv))
+        mujoco.mj_jac(model, data, jacp, None, data.xipos[body], self.eef_body_id)
+        force = np.array([0.0, 0.0, self.box_masses[self.held] * GRAVITY])
+        data.qfrc_applied[self.arm_dofs] = jacp[:, self.arm_dofs].T @ force
+
+    # ---- robosuite hooks -----------------------------------------------------------------
+    def reward(self, action=None) -> float:
+        """Volume of the boxes placed so far over the pallet volume (the space utilisation)."""
+        return float(self.pallet.utilization)
+
+    def _check_success(self) -> bool:
+        """Every box of the episode is on the pallet and nothing is held."""
+        return self.held is None and len(self.pallet.placed) == len(self.boxes)
+
+    def _setup_observables(self) -> OrderedDict:
+        observables = super()._setup_observables()
+        # One modality each: robosuite concatenates a modality's observables into "<modality>-state".
+        @sensor(modality="object")
+        def box_poses(obs_cache):
+            return np.stack([self.box_pose(i)[:7] for i in range(len(self.boxes))])
+
+        @sensor(modality="pallet")
+        def pallet_voxels(obs_cache):
+            return self.pallet.voxels.copy()
+
+        @sensor(modality="buffer")
+        def buffer(obs_cache):
+            return np.stack([np.zeros(5, np.float32) if b is None else b.features() for b in self.buffer])
+
+        for s in (box_poses, pallet_voxels, buffer):
+            observables[s.__name__] = Observable(name=s.__name__, sensor=s, sampling_rate=self.control_freq)
+        return observables

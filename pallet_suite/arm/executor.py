@@ -1,0 +1,264 @@
+"""Turns one planner placement into arm motion through robosuite's OSC pose controller.
+
+Sequence: approach over the buffer box, descend, seal the vacuum, lift, rotate about z, move over
+the target, lower, release, retreat, wait for the pile to settle. Every phase has a step budget;
+a phase that runs out reports "unreachable", a box that leaves the cup reports "grasp lost", an
+arm link or a carried box that hits something while travelling reports "collision".
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import robosuite.utils.transform_utils as T
+
+from pallet_suite.arm.environments.palletize import Palletize
+from pallet_suite.errors import PalletError
+from pallet_suite.pallet import PlacedBox
+from pallet_suite.physics.scene import GAP_M
+from pallet_suite.physics.world import release_pose
+from pallet_suite.planners.base import Placement
+
+# Downward-pointing cup with yaw 0: eef x along world y, y along world x, z down.
+DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Speeds (per control step at robosuite's output scale), tolerances and step budgets."""
+
+    max_pos_action: float = 0.6     # x 0.05 m per step at 20 Hz: 0.6 m/s commanded
+    slow_pos_action: float = 0.15   # descending onto a box, lowering onto the pile
+    max_rot_action: float = 0.4
+    gain: float = 2.0
+    integral_gain: float = 0.3      # removes the OSC's steady-state sag
+    pos_tol: float = 0.004          # m
+    waypoint_tol: float = 0.03      # m, intermediate points of a move
+    waypoint_spacing: float = 0.08  # m between move waypoints
+    yaw_tol: float = np.deg2rad(1.0)
+    clearance: float = 0.06         # m above everything while travelling
+    phase_steps: int = 200          # control steps per phase before "unreachable"
+    grasp_steps: int = 6
+    release_steps: int = 6
+    settle_steps: int = 20          # 1 s at 20 Hz, the teleport oracle's max settle time
+    calm_speed: float = 0.004       # m/s
+
+
+@dataclass
+class Execution:
+    """What happened to one placement: success or the failing phase and why."""
+
+    ok: bool
+    failure: str | None = None      # "grasp lost" | "unreachable" | "collision" | "grasp failed"
+    phase: str | None = None
+    steps: int = 0
+    body: int | None = None
+    placed: PlacedBox | None = None
+    planned: np.ndarray = field(default_factory=lambda: np.zeros(8))   # pallet-frame pose, as the oracle's
+
+    def as_dict(self) -> dict:
+        return {"ok": self.ok, "failure": self.failure, "phase": self.phase, "steps": self.steps}
+
+
+class ArmFailure(Exception):
+    """Internal: a phase failed (caught by `ArmExecutor.execute` and reported in `Execution`)."""
+
+    def __init__(self, failure: str, phase: str) -> None:
+        super().__init__(f"{failure} during {phase}")
+        self.failure, self.phase = failure, phase
+
+
+def _yaw_of(mat: np.ndarray) -> float:
+    """Yaw of a box frame (its x axis in the world x-y plane)."""
+    return float(np.arctan2(mat[1, 0], mat[0, 0]))
+
+
+def _wrap_half_turn(angle: float) -> float:
+    """Angle modulo pi into [-pi/2, pi/2): a box looks the same turned by half a turn."""
+    return float((angle + np.pi / 2) % np.pi - np.pi / 2)
+
+
+class ArmExecutor:
+    """Drives a `Palletize` env through placements; `on_step(action)` sees every action sent."""
+
+    def __init__(self, env: Palletize, config: MotionConfig = MotionConfig(),
+                 on_step: Callable[[np.ndarray], None] | None = None) -> None:
+        if set(env.scenario.orientations) - {0, 1}:
+            raise PalletError("the arm executor turns boxes about z only; use a z_only scenario (e.g. 'real')")
+        self.env, self.config, self.on_step = env, config, on_step
+        self.steps = 0
+        self._robot_geoms = self._geom_ids(env.robots[0].robot_model.contact_geoms)
+
+    def _geom_ids(self, names) -> set[int]:
+        model = self.env.sim.model._model
+        return {model.geom(n).id for n in names}
+
+    # ---- one placement ---------------------------------------------------------------------
+    def execute(self, placement: Placement) -> Execution:
+        """Carry out `placement` on the env; PlacementError if it does not fit the pallet."""
+        env = self.env
+        box = env.buffer[placement.slot] if 0 <= placement.slot < len(env.buffer) else None
+        if box is None:
+            raise PalletError(f"buffer slot {placement.slot} is empty")
+        placed = env.pallet.candidate(box, placement.orientation, *placement.cell)
+        body = env.sequence.buffer[placement.slot]
+        planned = release_pose(env.pallet, placed)
+        planned[2] -= GAP_M
+        result = Execution(ok=False, body=body, placed=placed, planned=planned)
+        start = self.steps
+        try:
+            self._carry(body, placed, planned)
+            result.ok = True
+        except ArmFailure as failure:
+            result.failure, result.phase = failure.failure, failure.phase
+            self._hold(False, 2)
+        result.steps = self.steps - start
+        return result
+
+    def _carry(self, body: int, placed: PlacedBox, planned: np.ndarray) -> None:
+        env, cfg = self.env, self.config
+        height = env.boxes[body].phys.height
+        top = env.box_top_center(body)
+        # Travel above the pile, the buffer box and the robot's mount (the base sits on it).
+        travel_z = max(self._pile_top(), top[2], env.robots[0].base_pos[2]) + height + cfg.clearance
+        yaw0 = self._eef_yaw()
+        self._move("approach", np.array([*env.eef_pos[:2], travel_z]), yaw0, tol=cfg.waypoint_tol)
+        for waypoint in self._arc(np.array([top[0], top[1], travel_z])):
+            self._move("approach", waypoint, yaw0, tol=cfg.waypoint_tol)
+        self._move("approach", np.array([top[0], top[1], travel_z]), yaw0)
+        self._move("descend", top + np.array([0.0, 0.0, 0.002]), yaw0, slow=True)
+        self._hold(True, cfg.grasp_steps)
+        if env.held != body:
+            raise ArmFailure("grasp failed", "grasp")
+        self._move("lift", np.array([top[0], top[1], travel_z]), yaw0, carrying=body)
+        box_yaw = _yaw_of(env.sim.data._data.xmat[env.box_body_ids[body]].reshape(3, 3))
+        target_yaw = np.pi / 2 if placed.orientation == 1 else 0.0
+        yaw1 = yaw0 + _wrap_half_turn(target_yaw - box_yaw)
+        self._move("rotate", np.array([top[0], top[1], travel_z]), yaw1, carrying=body)
+        # Aim the box, not the cup: the seal need not be centred exactly.
+        offset = env.eef_pos - env.box_pose(body)[:3]
+        target = env.pallet_to_world(planned[:3]) + offset
+        for waypoint in self._arc(np.array([target[0], target[1], travel_z])):
+            self._move("move", waypoint, yaw1, carrying=body, tol=cfg.waypoint_tol)
+        self._move("move", np.array([target[0], target[1], travel_z]), yaw1, carrying=body)
+        self._move("lower", target + np.array([0.0, 0.0, GAP_M]), yaw1, carrying=body, slow=True,
+                   contact_ok=True, until=lambda: self._touchdown(body))
+        self._hold(False, cfg.release_steps)
+        self._move("retreat", np.array([target[0], target[1], travel_z]), yaw1, contact_ok=True)
+        self._settle(body)
+
+    # ---- motion primitives -----------------------------------------------------------------
+    def _arc(self, goal: np.ndarray) -> list[np.ndarray]:
+        """Waypoints from the eef to `goal` around the robot base (polar interpolation), so a carried
+        box swings around the arm instead of cutting across it."""
+        base = self.env.robots[0].base_pos[:2]
+        start = self.env.eef_pos
+        r0, r1 = np.linalg.norm(start[:2] - base), np.linalg.norm(goal[:2] - base)
+        a0 = np.arctan2(*(start[:2] - base)[::-1])
+        a1 = np.arctan2(*(goal[:2] - base)[::-1])
+        turn = (a1 - a0 + np.pi) % (2 * np.pi) - np.pi
+        count = max(1, int(np.ceil(abs(turn) * max(r0, r1) / self.config.waypoint_spacing)))
+        points = []
+        for k in range(1, count):
+            f = k / count
+            r, a = r0 + f * (r1 - r0), a0 + f * turn
+            points.append(np.array([base[0] + r * np.cos(a), base[1] + r * np.sin(a), goal[2]]))
+        return points
+
+    def _pile_top(self) -> float:
+        env = self.env
+        tops = [env.box_top_center(i)[2] for i in env.pallet_bodies]
+        return max(tops, default=env.pallet_origin[2])
+
+    def _eef_yaw(self) -> float:
+        mat = self.env.eef_mat @ DOWN.T
+        return _yaw_of(mat)
+
+    def _action(self, target: np.ndarray, yaw: float, slow: bool, grip: bool,
+                integral: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
+        """OSC delta action toward (target, yaw): PI on position, P on orientation, plus the grip bit."""
+        env, cfg = self.env, self.config
+        err = target - env.eef_pos
+        limit = cfg.slow_pos_action if slow else cfg.max_pos_action
+        if integral is not None:
+            if np.linalg.norm(err) < 0.02:  # integrate only near the goal (no wind-up while travelling)
+                integral += err
+            err_i = cfg.integral_gain * integral
+        else:
+            err_i = 0.0
+        pos = np.clip((cfg.gain * err + err_i) / 0.05, -limit, limit)
+        goal = T.euler2mat(np.array([0.0, 0.0, yaw])) @ DOWN
+        rot_err = T.quat2axisangle(T.mat2quat(goal @ env.eef_mat.T))
+        rot = np.clip(cfg.gain * rot_err / 0.5, -cfg.max_rot_action, cfg.max_rot_action)
+        action = np.concatenate([pos, rot, np.zeros(env.action_dim - 7), [1.0 if grip else -1.0]])
+        return action, float(np.linalg.norm(err)), float(np.linalg.norm(rot_err))
+
+    def _step(self, action: np.ndarray) -> None:
+        self.env.step(action)
+        self.steps += 1
+        if self.on_step is not None:
+            self.on_step(action)
+
+    def _move(self, phase: str, target: np.ndarray, yaw: float, carrying: int | None = None, slow: bool = False,
+              contact_ok: bool = False, tol: float | None = None, until: Callable[[], bool] | None = None) -> None:
+        """Servo the eef to (target, yaw) within `tol`, or until `until()` holds; ArmFailure otherwise."""
+        cfg = self.config
+        tol = cfg.pos_tol if tol is None else tol
+        integral = np.zeros(3)
+        for _ in range(cfg.phase_steps):
+            action, pos_err, rot_err = self._action(target, yaw, slow, carrying is not None, integral)
+            if (pos_err < tol and rot_err < max(cfg.yaw_tol, tol)) or (until is not None and until()):
+                return
+            self._step(action)
+            if carrying is not None and self.env.held != carrying:
+                raise ArmFailure("grasp lost", phase)
+            if not contact_ok and self._collision(carrying):
+                raise ArmFailure("collision", phase)
+        raise ArmFailure("unreachable", phase)
+
+    def _hold(self, grip: bool, steps: int) -> None:
+        env = self.env
+        for _ in range(steps):
+            action, _, _ = self._action(env.eef_pos, self._eef_yaw(), True, grip)
+            action[:6] = 0.0
+            self._step(action)
+
+    def _settle(self, body: int) -> None:
+        env, cfg = self.env, self.config
+        bodies = list(env.pallet_bodies) + [body]
+        for _ in range(cfg.settle_steps):
+            self._hold(False, 1)
+            qvel = env.sim.data._data.qvel
+            if max(np.abs(qvel[env.box_dof_adr[b]:env.box_dof_adr[b] + 3]).max() for b in bodies) \
+                    < cfg.calm_speed:
+                return
+
+    def _touchdown(self, body: int) -> bool:
+        """The carried box rests on something (a contact with a body that is not the arm)."""
+        env = self.env
+        data, model = env.sim.data._data, env.sim.model._model
+        held = env.box_body_ids[body]
+        for k in range(data.ncon):
+            g1, g2 = data.contact[k].geom1, data.contact[k].geom2
+            b1, b2 = model.body_rootid[model.geom_bodyid[g1]], model.body_rootid[model.geom_bodyid[g2]]
+            if held in (b1, b2) and b1 != b2 and g1 not in self._robot_geoms and g2 not in self._robot_geoms:
+                return True
+        return False
+
+    def _collision(self, carrying: int | None) -> bool:
+        """An arm link touching anything but the arm, or the carried box touching anything."""
+        env = self.env
+        data = env.sim.data._data
+        model = env.sim.model._model
+        held_body = env.box_body_ids[carrying] if carrying is not None else -1
+        for k in range(data.ncon):
+            g1, g2 = data.contact[k].geom1, data.contact[k].geom2
+            r1, r2 = g1 in self._robot_geoms, g2 in self._robot_geoms
+            if r1 != r2:
+                return True
+            if held_body >= 0:
+                b1, b2 = model.body_rootid[model.geom_bodyid[g1]], model.body_rootid[model.geom_bodyid[g2]]
+                if held_body in (b1, b2) and b1 != b2:
+                    return True
+        return False

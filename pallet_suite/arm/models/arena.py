@@ -1,0 +1,49 @@
+"""The work cell: robosuite's empty floor plus a pallet and a buffer (infeed) table.
+
+The pallet's top surface uses the friction and colour of the shared scene's `pallet_top` geom
+(read from `scene_xml`), so boxes meet the same floor as in the teleport oracle.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+from robosuite.models.arenas import Arena
+from robosuite.utils.mjcf_utils import xml_path_completion
+
+from pallet_suite.physics.scene import scene_xml
+
+
+def _pallet_top_attrs() -> dict[str, str]:
+    """friction and rgba of the shared scene's pallet surface."""
+    geom = ET.fromstring(scene_xml([], (1.0, 1.0))).find(".//geom[@name='pallet_top']")
+    return {"friction": geom.get("friction"), "rgba": geom.get("rgba")}
+
+
+def _vec(values) -> str:
+    return " ".join(f"{float(v):.6g}" for v in values)
+
+
+class PalletArena(Arena):
+    """Floor, a pallet whose top-left corner sits at `pallet_origin` and a buffer table.
+
+    `pallet_origin` is the world position of the pallet's (x=0, y=0) corner on its top face: the
+    teleport oracle's frame. `table_center`/`table_half_size` give the buffer table's top face.
+    """
+
+    def __init__(self, pallet_origin, pallet_size_m, table_center, table_half_size) -> None:
+        super().__init__(xml_path_completion("arenas/empty_arena.xml"))
+        self.pallet_origin = np.asarray(pallet_origin, dtype=float)
+        self.pallet_size_m = np.asarray(pallet_size_m, dtype=float)
+        self.table_center = np.asarray(table_center, dtype=float)
+        self.table_half_size = np.asarray(table_half_size, dtype=float)
+        top = _pallet_top_attrs()
+        half = np.array([*self.pallet_size_m / 2, self.pallet_origin[2] / 2])
+        centre = np.array([*(self.pallet_origin[:2] + self.pallet_size_m / 2), self.pallet_origin[2] / 2])
+        self.worldbody.append(ET.Element("geom", name="pallet", type="box", size=_vec(half), pos=_vec(centre),
+                                         friction=top["friction"], rgba=top["rgba"], group="0"))
+        th = self.table_half_size
+        tc = self.table_center
+        self.worldbody.append(ET.Element("geom", name="buffer_table", type="box",
+                                         size=_vec([th[0], th[1], tc[2] / 2]), pos=_vec([tc[0], tc[1], tc[2] / 2]),
+                                         friction=top["friction"], rgba="0.35 0.35 0.4 1", group="0"))
