@@ -1,0 +1,57 @@
+"""`pallet bench labels`: seconds per 25 x 25 map on one core, simulations per map, 2-worker speed-up.
+
+States come from mid-episode random play on the paper preset (see pallet_suite.labelling.states).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from pallet_suite.labelling.dataset import Record
+from pallet_suite.labelling.farm import LabelFarm
+from pallet_suite.labelling.labeller import Labeller
+from pallet_suite.labelling.states import mid_episode_queries
+from pallet_suite.scenario import load_scenario
+
+DEFAULT_MAPS = 8
+
+
+def _farm_seconds(scenario, records: list[Record], workers: int) -> float:
+    """Wall time for a warm farm (workers started and primed) to label all `records`."""
+    with LabelFarm(scenario, workers) as farm:
+        farm.run(records[:workers])
+        start = time.perf_counter()
+        farm.run(records)
+        return time.perf_counter() - start
+
+
+def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
+    """Label `repeats` random-play maps serially (fast and plain paths), then with 1 and 2 workers."""
+    maps = repeats or DEFAULT_MAPS
+    scenario = load_scenario(preset="paper")
+    queries = mid_episode_queries(scenario, maps, seed)
+    timings = {True: [], False: []}
+    sims, agree = [], 0
+    for query in queries:
+        results = {}
+        for fast in (True, False):
+            labeller = Labeller.for_scenario(scenario, fast=fast)
+            start = time.perf_counter()
+            results[fast] = labeller.label(query.state, query.box, query.orientation, query.seed)
+            timings[fast].append(time.perf_counter() - start)
+        sims.append(results[True].sims)
+        agree += bool((results[True].feasible == results[False].feasible).all())
+    records = [Record(i, q) for i, q in enumerate(queries)]
+    one, two = _farm_seconds(scenario, records, 1), _farm_seconds(scenario, records, 2)
+    metrics = {
+        "label_map_s_median": float(np.median(timings[True])),
+        "label_map_plain_s_median": float(np.median(timings[False])),
+        "label_speedup_2_workers": one / two,
+        "sims_per_map_median": float(np.median(sims)),
+        "fast_equals_plain_fraction": agree / maps,
+    }
+    config = {"preset": "paper", "maps": maps, "seed": seed, "boxes_on_pallet_median":
+              float(np.median([len(q.state.placed) for q in queries])), "draws": 1, "rule": "all",
+              "serial": "one process, one core", "farm": "process pool, 1 vs 2 workers, warm"}
+    return metrics, config

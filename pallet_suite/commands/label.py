@@ -1,0 +1,52 @@
+"""`pallet label IN OUT`: label recorded states with physics into a resumable shard folder."""
+from __future__ import annotations
+
+import click
+
+
+@click.command()
+@click.argument("source", metavar="IN", type=click.Path())
+@click.argument("out", metavar="OUT", type=click.Path(file_okay=False))
+@click.option("--workers", default=1, show_default=True, type=click.IntRange(1), help="Parallel labelling workers.")
+@click.option("--label-backend", type=click.Choice(["pool", "ray"]), default="pool", show_default=True,
+              help="Process pool on this machine, or Ray (extra [ray]).")
+@click.option("--seed", default=None, type=int,
+              help="Relabel with noise seeds drawn from this seed (default: the seeds recorded with the states).")
+@click.option("--draws", default=1, show_default=True, type=click.IntRange(1), help="Noise draws per simulated cell.")
+@click.option("--rule", type=click.Choice(["all", "majority"]), default="all", show_default=True,
+              help="Stable if all draws, or a majority, are stable.")
+@click.option("--shard-size", default=64, show_default=True, type=click.IntRange(1), help="Records per output shard.")
+def label(source: str, out: str, workers: int, label_backend: str, seed: int | None, draws: int, rule: str,
+          shard_size: int) -> None:
+    """Label every state of IN (a shard file or folder) and append the labelled records to OUT.
+
+    Shards land atomically; rerun the same command after an interruption and it labels only the
+    records OUT does not hold yet.
+    """
+    import dataclasses
+
+    import numpy as np
+    from tqdm import tqdm
+
+    from pallet_suite.labelling.dataset import ShardWriter, read_records
+    from pallet_suite.labelling.farm import LabelFarm
+    from pallet_suite.labelling.labeller import LabelConfig
+
+    scenario, records = read_records(source)
+    if seed is not None:
+        seeds = np.random.default_rng(seed).integers(2 ** 31, size=len(records))
+        records = [dataclasses.replace(r, query=dataclasses.replace(r.query, seed=int(s)))
+                   for r, s in zip(records, seeds)]
+    by_index = {r.index: r for r in records}
+    with ShardWriter(out, scenario, shard_size) as writer:
+        todo = [r for r in records if r.index not in writer.done]
+        skipped = len(records) - len(todo)
+        sims = 0
+        with LabelFarm(scenario, workers, label_backend, LabelConfig(draws, rule)) as farm, \
+                tqdm(total=len(todo), desc="labelling", unit="map") as bar:
+            for item in farm.imap(todo):
+                writer.append(dataclasses.replace(by_index[item.index], label=item.label))
+                sims += item.sims
+                bar.update()
+                bar.set_postfix(sims=sims)
+    click.echo(f"labelled {len(todo)} maps ({sims} simulations), {skipped} already in {out}")

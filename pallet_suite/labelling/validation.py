@@ -1,0 +1,115 @@
+"""Studies that say whether the labels can be trusted, reproducible from the command line.
+
+1. Shortcut disagreement: for a sample of cells that a shortcut decides (floor -> stable, under 25 %
+   support -> unstable), run the full simulation anyway and count how often it disagrees.
+2. Heuristic vs physics: Zhao et al.'s support rule against the physics labels, as IoU, precision
+   and recall of the feasible set, and whether the heuristic's set lies inside the physics one.
+
+    python -m pallet_suite.labelling.validation --preset paper --states 50 --json
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from pallet_suite.labelling.labeller import Labeller, cell_rng, shortcuts
+from pallet_suite.labelling.states import Query, mid_episode_queries
+from pallet_suite.masks.geometric import HeuristicMask
+from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Disagreement:
+    """How often full simulation contradicts a shortcut on the sampled cells."""
+
+    sampled: int
+    disagree: int
+
+    @property
+    def rate(self) -> float:
+        return self.disagree / self.sampled if self.sampled else 0.0
+
+
+def shortcut_disagreement(queries: list[Query], oracle: StabilityOracle, cells_per_map: int = 10,
+                          seed: int = 0) -> dict[str, Disagreement]:
+    """Simulate up to `cells_per_map` random floor and low-support cells per query, with the labels' noise."""
+    rng = np.random.default_rng(seed)
+    counts = {"floor": [0, 0], "low_support": [0, 0]}
+    for query in queries:
+        cuts = shortcuts(query.state, query.box, query.orientation)
+        for name, mask, expected in (("floor", cuts.floor, True), ("low_support", cuts.low_support, False)):
+            cells = np.argwhere(mask)
+            for x, y in cells[rng.permutation(len(cells))[:cells_per_map]]:
+                placed = query.state.candidate(query.box, query.orientation, int(x), int(y))
+                stable = oracle.judge(query.state, placed, cell_rng(query.seed, int(x), int(y))).stable
+                counts[name][0] += 1
+                counts[name][1] += stable != expected
+    return {name: Disagreement(*c) for name, c in counts.items()}
+
+
+def set_agreement(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """IoU, precision and recall of `predicted` against `truth` (stacked bool maps), pooled over cells."""
+    tp = float((predicted & truth).sum())
+    fp = float((predicted & ~truth).sum())
+    fn = float((~predicted & truth).sum())
+    return {"iou": tp / (tp + fp + fn) if tp + fp + fn else 1.0,
+            "precision": tp / (tp + fp) if tp + fp else 1.0,
+            "recall": tp / (tp + fn) if tp + fn else 1.0,
+            "false_positive_cells": fp, "false_negative_cells": fn}
+
+
+def heuristic_vs_physics(queries: list[Query], labeller: Labeller) -> dict[str, float]:
+    """The heuristic mask scored against physics labels; `subset_maps` = maps where it is a subset."""
+    heuristic = HeuristicMask()
+    pred, truth = [], []
+    for query in queries:
+        pred.append(heuristic.feasible(query.state, query.box, query.orientation))
+        truth.append(labeller.label(query.state, query.box, query.orientation, query.seed).feasible)
+    pred, truth = np.stack(pred), np.stack(truth)
+    subset = ~(pred & ~truth).any(axis=(1, 2))
+    return {**set_agreement(pred, truth), "subset_maps": float(subset.mean()), "maps": float(len(queries))}
+
+
+def study(scenario: Scenario, states: int, seed: int = 0, cells_per_map: int = 10) -> dict:
+    """Both studies on `states` random-play queries; a JSON-ready dict."""
+    oracle = StabilityOracle(scenario)
+    queries = mid_episode_queries(scenario, states, seed, oracle)
+    shortcut = shortcut_disagreement(queries, oracle, cells_per_map, seed)
+    return {"scenario": scenario.name, "states": states, "seed": seed,
+            "shortcuts": {name: {"sampled": d.sampled, "disagree": d.disagree, "rate": d.rate}
+                          for name, d in shortcut.items()},
+            "heuristic_vs_physics": heuristic_vs_physics(queries, Labeller(oracle))}
+
+
+def main(argv: list[str] | None = None) -> None:
+    import click
+
+    from pallet_suite.commands.options import scenario_options
+
+    @click.command()
+    @scenario_options(default="paper")
+    @click.option("--states", default=50, show_default=True, type=click.IntRange(1))
+    @click.option("--cells-per-map", default=10, show_default=True, type=click.IntRange(1))
+    @click.option("--seed", default=0, show_default=True, type=int)
+    @click.option("--json", "as_json", is_flag=True)
+    def command(scenario, states: int, cells_per_map: int, seed: int, as_json: bool) -> None:
+        """Shortcut disagreement and heuristic-vs-physics agreement on random-play states."""
+        result = study(scenario, states, seed, cells_per_map)
+        if as_json:
+            click.echo(json.dumps(result, indent=2))
+            return
+        for name, d in result["shortcuts"].items():
+            click.echo(f"shortcut {name:12s} disagrees with simulation on {d['disagree']}/{d['sampled']} cells "
+                       f"({100 * d['rate']:.1f} %)")
+        h = result["heuristic_vs_physics"]
+        click.echo(f"heuristic vs physics: IoU {h['iou']:.3f}  precision {h['precision']:.3f}  recall {h['recall']:.3f}"
+                   f"  heuristic a subset of physics in {100 * h['subset_maps']:.0f} % of {int(h['maps'])} maps")
+
+    command.main(args=argv, standalone_mode=True)
+
+
+if __name__ == "__main__":
+    main()

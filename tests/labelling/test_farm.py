@@ -1,0 +1,64 @@
+import multiprocessing
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from pallet_suite.labelling.farm import FarmError, LabelFarm
+from pallet_suite.labelling.labeller import Labeller
+
+
+@pytest.fixture(scope="module")
+def serial(quick, quick_records):
+    labeller = Labeller.for_scenario(quick)
+    return {r.index: labeller.label(r.query.state, r.query.box, r.query.orientation, r.query.seed).feasible
+            for r in quick_records}
+
+
+def test_pool_of_two_gives_the_serial_labels(quick, quick_records, serial):
+    with LabelFarm(quick, workers=2) as farm:
+        results = farm.run(quick_records)
+    assert [r.index for r in results] == [r.index for r in quick_records]
+    for item in results:
+        assert np.array_equal(item.label, serial[item.index])
+
+
+def test_killed_worker_is_retried_without_lost_or_duplicate_labels(quick, quick_records, serial):
+    seen, killed = [], []
+
+    def kill_a_worker(item):
+        seen.append(item.index)
+        if not killed:
+            victim = multiprocessing.active_children()[0]
+            os.kill(victim.pid, signal.SIGKILL)
+            killed.append(victim.pid)
+
+    records = quick_records
+    with LabelFarm(quick, workers=2) as farm:
+        results = farm.run(records, on_result=kill_a_worker)
+        assert farm.restarts >= 1
+    assert sorted(seen) == sorted(r.index for r in records)  # every label once, none twice
+    for item in results:
+        assert np.array_equal(item.label, serial[item.index])
+
+
+def test_farm_rejects_bad_setup(quick, quick_records):
+    with pytest.raises(FarmError):
+        LabelFarm(quick, backend="spark")
+    with pytest.raises(FarmError):
+        LabelFarm(quick, workers=0)
+    with pytest.raises(FarmError, match="distinct"):
+        LabelFarm(quick).run([quick_records[0], quick_records[0]])
+
+
+def test_ray_backend_gives_the_pool_labels(quick, quick_records, serial):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        with LabelFarm(quick, workers=2, backend="ray") as farm:
+            results = farm.run(quick_records)
+    finally:
+        ray.shutdown()
+    for item in results:
+        assert np.array_equal(item.label, serial[item.index])
