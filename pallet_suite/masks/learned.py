@@ -1,0 +1,191 @@
+"""The `learned` mask: the 3D U-Net's L x W map for the chosen box, thresholded, within the pallet's geometry.
+
+Input encoding (shared by training and inference through `Encoding.encode`), per voxel:
+
+- channels 0-1: the pallet's density and rigidity, divided by the catalog's largest values;
+- channel 2, the *landing column*: for every cell (x, y) where the box fits, the voxels its body
+  would fill if its minimum corner went to (x, y) and it dropped (z from the drop height to the
+  drop height plus its height). The label of a cell depends on the maximum of the heightmap over the
+  box's footprint, a window-max a small network finds hard to learn; this channel hands it over, and
+  with it the support level each footprint cell is compared with;
+- channels 3-7: the box's rotated size (over L, W, H), density and rigidity, broadcast as constants
+  (the paper's input), so the network knows the load and the footprint.
+
+The network's map is thresholded and then restricted to cells where the box fits on the pallet
+under the height limit (the `none` mask: pure geometry, no reason to learn it); the env projects the
+policy's cell onto the result. Without a checkpoint the network starts random, as in the paper.
+Checkpoints are a plain state dict (`mask.pt`, read with `weights_only=True`) beside a JSON config
+(`mask.json`) in one folder.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from pallet_suite.boxes import Box
+from pallet_suite.errors import CheckpointError
+from pallet_suite.masks.base import MaskProvider
+from pallet_suite.masks.unet import MaskUNet, UNetConfig
+from pallet_suite.pallet import PalletState
+from pallet_suite.scenario import Scenario
+
+WEIGHTS_FILE = "mask.pt"
+CONFIG_FILE = "mask.json"
+FORMAT = "pallet_suite.mask/1"
+CHANNELS = 8
+
+
+@dataclass(frozen=True)
+class Encoding:
+    """How a (pallet state, box, orientation) request becomes network input for one grid."""
+
+    grid: tuple[int, int, int]
+    density_scale: float
+    rigidity_scale: float
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario) -> "Encoding":
+        types = scenario.box_types
+        return cls(scenario.grid_shape, max(b.density for b in types), max(b.rigidity for b in types))
+
+    def encode(self, state: PalletState, box: Box, orientation: int) -> tuple[np.ndarray, np.ndarray]:
+        """(float32[CHANNELS, L, W, H] input, bool[L, W] cells where the box fits)."""
+        length, width, height = self.grid
+        extent = state.extent(box, orientation)
+        drop = state.drop_map(extent)
+        fits = (drop >= 0) & (drop + extent[2] <= height)
+        out = np.empty((CHANNELS, length, width, height), dtype=np.float32)
+        out[0] = state.voxels[0] / self.density_scale
+        out[1] = state.voxels[1] / self.rigidity_scale
+        z = np.arange(height)
+        out[2] = fits[:, :, None] & (z >= drop[:, :, None]) & (z < (drop + extent[2])[:, :, None])
+        constants = (extent[0] / length, extent[1] / width, extent[2] / height,
+                     box.density / self.density_scale, box.rigidity / self.rigidity_scale)
+        for channel, value in enumerate(constants, start=3):
+            out[channel] = value
+        return out, fits
+
+    def encode_batch(self, requests: Sequence[tuple[PalletState, Box, int]]) -> tuple[torch.Tensor, np.ndarray]:
+        """(float32 tensor[B, CHANNELS, L, W, H], bool[B, L, W] fit maps)."""
+        inputs = np.empty((len(requests), CHANNELS, *self.grid), dtype=np.float32)
+        fits = np.empty((len(requests), *self.grid[:2]), dtype=bool)
+        for i, (state, box, orientation) in enumerate(requests):
+            inputs[i], fits[i] = self.encode(state, box, orientation)
+        return torch.from_numpy(inputs), fits
+
+
+def new_model(encoding: Encoding, widths: tuple[int, ...] | None = None, seed: int = 0) -> MaskUNet:
+    """A randomly initialised network for this grid (seeded, without touching torch's global generator)."""
+    config = UNetConfig(CHANNELS, encoding.grid[2]) if widths is None else UNetConfig(CHANNELS, encoding.grid[2],
+                                                                                       tuple(widths))
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        return MaskUNet(config)
+
+
+class LearnedMask(MaskProvider):
+    """Feasible cells from the network: sigmoid(logit) > threshold, within the pallet geometry."""
+
+    name = "learned"
+
+    def __init__(self, model: MaskUNet, encoding: Encoding, threshold: float = 0.5) -> None:
+        if not 0.0 < threshold < 1.0:
+            raise ValueError(f"threshold must lie in (0, 1), got {threshold}")
+        self.model, self.encoding, self.threshold = model.eval(), encoding, threshold
+        self._logit_threshold = float(np.log(threshold / (1.0 - threshold)))
+
+    def logits(self, requests: Sequence[tuple[PalletState, Box, int]]) -> tuple[np.ndarray, np.ndarray]:
+        """(float32[B, L, W] raw logits, bool[B, L, W] fit maps) in one forward pass."""
+        inputs, fits = self.encoding.encode_batch(requests)
+        self.model.eval()
+        with torch.inference_mode():
+            return self.model(inputs).numpy(), fits
+
+    def feasible_batch(self, requests: Sequence[tuple[PalletState, Box, int]]) -> np.ndarray:
+        if not requests:
+            return np.zeros((0, *self.encoding.grid[:2]), dtype=bool)
+        logits, fits = self.logits(requests)
+        return (logits > self._logit_threshold) & fits
+
+    def feasible(self, state: PalletState, box: Box, orientation: int) -> np.ndarray:
+        return self.feasible_batch([(state, box, orientation)])[0]
+
+
+def _files(path: str | Path) -> tuple[Path, Path]:
+    """(weights, config) paths for a checkpoint folder or its weights file."""
+    path = Path(path)
+    folder = path.parent if path.suffix == ".pt" else path
+    return folder / (path.name if path.suffix == ".pt" else WEIGHTS_FILE), folder / CONFIG_FILE
+
+
+def _atomic_write(path: Path, write) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_checkpoint(path: str | Path, model: MaskUNet, encoding: Encoding, threshold: float = 0.5,
+                    extra: dict | None = None) -> Path:
+    """Write weights (plain state dict) and JSON config into folder `path`, each file atomically."""
+    weights, config = _files(path)
+    weights.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"format": FORMAT, "network": model.config.to_dict(),
+            "encoding": {**asdict(encoding), "grid": list(encoding.grid)}, "threshold": threshold,
+            **(extra or {})}
+    state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+    _atomic_write(weights, lambda handle: torch.save(state, handle))
+    _atomic_write(config, lambda handle: handle.write(json.dumps(meta, indent=2).encode()))
+    return weights.parent
+
+
+def load_checkpoint(path: str | Path, scenario: Scenario | None = None) -> tuple[MaskUNet, Encoding, dict]:
+    """(model, encoding, config) from a checkpoint; CheckpointError if missing, unreadable or for another grid."""
+    weights, config = _files(path)
+    if not weights.is_file() or not config.is_file():
+        raise CheckpointError(f"mask checkpoint not found: {path} (needs {WEIGHTS_FILE} and {CONFIG_FILE})")
+    try:
+        meta = json.loads(config.read_text())
+        if meta.get("format") != FORMAT:
+            raise ValueError(f"format {meta.get('format')!r}, expected {FORMAT!r}")
+        enc = meta["encoding"]
+        encoding = Encoding(tuple(int(g) for g in enc["grid"]), float(enc["density_scale"]),
+                            float(enc["rigidity_scale"]))
+        network = UNetConfig.from_dict(meta["network"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{config}: not a mask checkpoint config ({exc})") from None
+    if network.in_channels != CHANNELS:
+        raise CheckpointError(f"{config}: network takes {network.in_channels} channels, this code encodes {CHANNELS}")
+    if scenario is not None and encoding.grid != scenario.grid_shape:
+        raise CheckpointError(f"{path}: trained for a {'x'.join(map(str, encoding.grid))} grid, the scenario "
+                              f"'{scenario.name}' has {'x'.join(map(str, scenario.grid_shape))}")
+    model = MaskUNet(network)
+    try:
+        state = torch.load(weights, map_location="cpu", weights_only=True)
+        model.load_state_dict(state)
+    except (RuntimeError, ValueError, OSError, EOFError, KeyError, AttributeError) as exc:
+        raise CheckpointError(f"{weights}: weights do not load ({str(exc).splitlines()[0]})") from None
+    return model.eval(), encoding, meta
+
+
+def make_learned_mask(scenario: Scenario, checkpoint: str | Path | None = None, seed: int = 0,
+                      threshold: float | None = None) -> LearnedMask:
+    """The `learned` provider: from a checkpoint, or a seeded random network when there is none."""
+    if checkpoint is None:
+        encoding = Encoding.for_scenario(scenario)
+        return LearnedMask(new_model(encoding, seed=seed), encoding, 0.5 if threshold is None else threshold)
+    model, encoding, meta = load_checkpoint(checkpoint, scenario)
+    return LearnedMask(model, encoding, float(meta.get("threshold", 0.5)) if threshold is None else threshold)

@@ -1,0 +1,103 @@
+"""The learned provider: encoding, batching, thresholding within geometry, safe checkpoints."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from pallet_suite.errors import CheckpointError
+from pallet_suite.masks.learned import CHANNELS, Encoding, LearnedMask, load_checkpoint, make_learned_mask, \
+    new_model, save_checkpoint
+from pallet_suite.masks.registry import make_mask
+from pallet_suite.pallet import PalletState
+from tests.conftest import HARD6, SOFT4, SOFT6
+
+
+@pytest.fixture()
+def pile(paper):
+    state = PalletState(paper)
+    state.place(SOFT6, 0, 0, 0)
+    state.place(HARD6, 0, 6, 0)
+    return state
+
+
+def test_encoding_channels(paper, pile):
+    encoding = Encoding.for_scenario(paper)
+    x, fits = encoding.encode(pile, SOFT4, 0)
+    assert x.shape == (CHANNELS, 25, 25, 20) and fits.shape == (25, 25)
+    assert x[0].max() == pytest.approx(1.0)          # the hard box carries the catalog's top density
+    assert x[1, 0, 0, 0] == pytest.approx(0.5 / 3)   # soft rigidity over the largest rigidity
+    # landing column of corner (0, 0): the 6x6x4 box rests on top of the 6-high soft box
+    assert x[2, 0, 0].nonzero()[0].tolist() == [6, 7, 8, 9]
+    # a corner whose footprint leaves the pallet has no landing column and does not fit
+    assert not fits[24, 24] and x[2, 24, 24].sum() == 0
+    assert np.allclose(x[3:, 5, 5, 5], [6 / 25, 6 / 25, 4 / 20, 500 / 5000, 0.5 / 3])
+
+
+def test_random_provider_is_seeded_and_stays_in_geometry(paper, pile):
+    a = make_learned_mask(paper, seed=3)
+    b = make_learned_mask(paper, seed=3)
+    c = make_learned_mask(paper, seed=4)
+    requests = [(pile, SOFT6, o) for o in range(6)]
+    maps = a.feasible_batch(requests)
+    assert maps.shape == (6, 25, 25) and maps.dtype == bool
+    assert np.array_equal(maps, b.feasible_batch(requests))
+    assert not np.array_equal(a.logits(requests)[0], c.logits(requests)[0])
+    for (state, box, o), m in zip(requests, maps):
+        assert not (m & ~state.feasible_space(state.extent(box, o))).any()
+
+
+def test_batch_equals_single_requests(paper, pile):
+    mask = make_learned_mask(paper, seed=1)
+    requests = [(pile, SOFT6, 0), (PalletState(paper), HARD6, 2), (pile, SOFT4, 5)]
+    logits, _ = mask.logits(requests)
+    for i, request in enumerate(requests):
+        assert np.allclose(mask.logits([request])[0][0], logits[i], atol=1e-4)
+
+
+def test_threshold_controls_the_map(paper, pile):
+    model, encoding = new_model(Encoding.for_scenario(paper)), Encoding.for_scenario(paper)
+    with torch.no_grad():
+        model.head.bias.fill_(5.0)  # every logit shifted far up: an open map inside geometry
+    open_map = LearnedMask(model, encoding, 0.5).feasible(pile, SOFT6, 0)
+    assert np.array_equal(open_map, pile.feasible_space(pile.extent(SOFT6, 0)))
+    with torch.no_grad():
+        model.head.bias.fill_(-50.0)
+    assert not LearnedMask(model, encoding, 0.5).feasible(pile, SOFT6, 0).any()
+
+
+def test_checkpoint_round_trip_through_registry(paper, pile, tmp_path):
+    mask = make_learned_mask(paper, seed=5)
+    save_checkpoint(tmp_path / "ck", mask.model, mask.encoding, threshold=0.4)
+    for path in (tmp_path / "ck", tmp_path / "ck" / "mask.pt"):
+        loaded = make_mask("learned", paper, checkpoint=path)
+        assert loaded.threshold == 0.4
+        assert np.allclose(loaded.logits([(pile, SOFT6, 0)])[0], mask.logits([(pile, SOFT6, 0)])[0])
+
+
+def test_checkpoint_errors(paper, quick, tmp_path):
+    with pytest.raises(CheckpointError, match="not found"):
+        make_learned_mask(paper, checkpoint=tmp_path / "missing")
+    mask = make_learned_mask(paper)
+    folder = save_checkpoint(tmp_path / "ck", mask.model, mask.encoding)
+    with pytest.raises(CheckpointError, match="grid"):
+        make_learned_mask(quick, checkpoint=folder)
+    config = json.loads((folder / "mask.json").read_text())
+    config["network"]["widths"] = [8, 16]
+    (folder / "mask.json").write_text(json.dumps(config))
+    with pytest.raises(CheckpointError, match="do not load"):
+        load_checkpoint(folder)
+    (folder / "mask.json").write_text("{not json")
+    with pytest.raises(CheckpointError, match="config"):
+        load_checkpoint(folder)
+
+
+def test_pickled_objects_are_refused(paper, tmp_path):
+    """weights_only loading: a checkpoint carrying an arbitrary Python object does not load."""
+    mask = make_learned_mask(paper)
+    folder = save_checkpoint(tmp_path / "ck", mask.model, mask.encoding)
+    state = mask.model.state_dict()
+    state["payload"] = {1, 2, 3}.__class__  # a class object: only unpickled by full pickle
+    torch.save(state, folder / "mask.pt")
+    with pytest.raises(CheckpointError, match="do not load"):
+        load_checkpoint(folder)

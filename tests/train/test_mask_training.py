@@ -1,0 +1,80 @@
+"""Mask training: loss, metrics, a learnable case where validation IoU must rise, checkpoints."""
+import numpy as np
+import pytest
+import torch
+
+from pallet_suite.boxes import BoxSequence
+from pallet_suite.labelling.dataset import Record
+from pallet_suite.labelling.states import Query
+from pallet_suite.masks.geometric import HeuristicMask
+from pallet_suite.masks.learned import Encoding, make_learned_mask, new_model
+from pallet_suite.pallet import PalletState
+from train.mask_dataset import MaskDataset
+from train.mask_training import TrainConfig, evaluate, mask_loss, train_mask
+
+
+def geometric_records(scenario, count, seed=0):
+    """Grid-only random piles labelled by the heuristic rule: a cheap, learnable stand-in for physics."""
+    rng = np.random.default_rng(seed)
+    rule = HeuristicMask()
+    out = []
+    for i in range(count):
+        state = PalletState(scenario)
+        sequence = BoxSequence(scenario.boxes, scenario.buffer_size, rng)
+        for _ in range(int(rng.integers(0, 5))):
+            box = sequence.take(0)
+            orientation = int(rng.choice(scenario.orientations))
+            cells = np.argwhere(state.feasible_space(state.extent(box, orientation)))
+            if len(cells):
+                state.place(box, orientation, *map(int, cells[rng.integers(len(cells))]))
+        box, orientation = sequence.buffer[0], int(rng.choice(scenario.orientations))
+        out.append(Record(i, Query(state, box, orientation, i), rule.feasible(state, box, orientation)))
+    return out
+
+
+def test_loss_ignores_cells_outside_geometry():
+    logits = torch.tensor([[[5.0, -5.0]]])
+    target = torch.tensor([[[1.0, 0.0]]])
+    inside = torch.tensor([[[True, False]]])
+    wrong_outside = torch.tensor([[[1.0, 1.0]]])
+    assert mask_loss(logits, target, inside) == pytest.approx(float(mask_loss(logits, wrong_outside, inside)))
+    assert mask_loss(logits, target, inside, dice_weight=1.0) > mask_loss(logits, target, inside)
+
+
+def test_iou_precision_recall(quick):
+    records = geometric_records(quick, 10)
+    model = new_model(Encoding.for_scenario(quick))
+    with torch.no_grad():
+        model.head.bias.fill_(50.0)  # predict every fitting cell feasible
+    scores = evaluate(model, Encoding.for_scenario(quick), records)
+    truth = sum(int(r.label.sum()) for r in records)
+    fits = sum(int(r.query.state.feasible_space(r.query.state.extent(r.query.box, r.query.orientation)).sum())
+               for r in records)
+    assert scores["recall"] == pytest.approx(1.0)
+    assert scores["precision"] == pytest.approx(truth / fits)
+    assert scores["iou"] == pytest.approx(truth / fits)
+
+
+@pytest.mark.parametrize("dice_weight", [0.0, 1.0])
+def test_validation_iou_rises(quick, tmp_path, dice_weight):
+    torch.set_num_threads(1)
+    dataset = MaskDataset(quick)
+    dataset.extend(geometric_records(quick, 150))
+    encoding = Encoding.for_scenario(quick)
+    model = new_model(encoding, seed=1)
+    before = evaluate(model, encoding, dataset.split("val"))["iou"]
+    result = train_mask(model, dataset, 8, TrainConfig(batch_size=16, lr=1e-2, dice_weight=dice_weight, patience=8),
+                        checkpoint=tmp_path / "ck", progress=False)
+    after = evaluate(model, encoding, dataset.split("val"))["iou"]
+    assert after == pytest.approx(result.best.iou)  # best weights restored
+    assert after > before + 0.1 and after > 0.8
+    saved = make_learned_mask(quick, checkpoint=tmp_path / "ck")
+    assert evaluate(saved.model, saved.encoding, dataset.split("val"))["iou"] == pytest.approx(after)
+
+
+def test_early_stopping(quick):
+    dataset = MaskDataset(quick)
+    dataset.extend(geometric_records(quick, 20))
+    result = train_mask(new_model(Encoding.for_scenario(quick)), dataset, 30,
+                        TrainConfig(batch_size=8, lr=1e-9, patience=2, min_delta=0.5), progress=False)
+    assert result.stopped_early and len(result.history) == 3

@@ -1,0 +1,59 @@
+"""The offline mask experiment: physics-labelled states from random play, then IoU against dataset size.
+
+`generate` plays seeded episodes with random choices among the heuristic mask's cells (the
+labelling package's random play), stops each after a random number of boxes (none up to all but
+one), picks a buffer box and orientation, labels the map with the physics labeller and appends the
+record to a shard folder. Record i depends only on (seed, i), so runs resume and workers agree.
+"""
+from __future__ import annotations
+
+import multiprocessing
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pallet_suite.labelling.dataset import Record, ShardWriter
+from pallet_suite.labelling.labeller import Labeller
+from pallet_suite.labelling.states import Query, random_play
+from pallet_suite.scenario import Scenario
+
+_LABELLER: Labeller | None = None
+
+
+def make_query(scenario: Scenario, seed: int, index: int) -> Query:
+    """Query `index` of a run: a random-play pile of 0..n-1 boxes, a buffer box, an allowed orientation."""
+    rng = np.random.default_rng([seed, index])
+    total = len(scenario.boxes)
+    state, sequence = random_play(scenario, int(rng.integers(0, total)), rng)
+    boxes = [b for b in sequence.buffer if b is not None] or scenario.box_types
+    return Query(state, boxes[int(rng.integers(len(boxes)))], int(rng.choice(scenario.orientations)),
+                 int(rng.integers(2 ** 31)))
+
+
+def _label_one(args: tuple[Scenario, int, int]) -> Record:
+    global _LABELLER
+    scenario, seed, index = args
+    if _LABELLER is None or _LABELLER.oracle.scenario is not scenario:
+        _LABELLER = Labeller.for_scenario(scenario)
+    query = make_query(scenario, seed, index)
+    label = _LABELLER.label(query.state, query.box, query.orientation, query.seed).feasible
+    return Record(index, query, label)
+
+
+def generate(scenario: Scenario, out: str | Path, count: int, seed: int = 0, workers: int = 1) -> int:
+    """Label records 0..count-1 of run `seed` into shard folder `out`, skipping those already there."""
+    with ShardWriter(out, scenario, shard_size=32) as writer:
+        todo = [(scenario, seed, i) for i in range(count) if i not in writer.done]
+        bar = tqdm(total=len(todo), desc="labelling", unit="map")
+        if workers > 1:
+            with multiprocessing.get_context("fork").Pool(workers) as pool:
+                for record in pool.imap_unordered(_label_one, todo):
+                    writer.append(record)
+                    bar.update()
+        else:
+            for job in todo:
+                writer.append(_label_one(job))
+                bar.update()
+        bar.close()
+    return len(todo)

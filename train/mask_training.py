@@ -1,0 +1,178 @@
+"""Supervised training of the mask network on the feasible dataset: loss, metrics, schedule, early stop.
+
+The loss covers only cells where the box fits the pallet (the provider applies that geometry
+itself, so those cells need no learning): BCE, plus optionally a soft Dice term
+(`dice_weight`), which weighs the few feasible cells of a crowded pallet as much as the many of an
+empty one. Validation reports IoU, precision and recall of the thresholded, geometry-restricted
+map, pooled over all cells of the validation records (the paper's IoU). The learning rate follows
+a cosine schedule over the call's epochs; training stops early when validation IoU has not risen
+by `min_delta` for `patience` epochs, and the best weights are restored (and, with `checkpoint`,
+written atomically each time they improve).
+
+`train_mask` is what online mask learning calls at every policy update, with the same optimizer
+each time if it passes one.
+"""
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+from pallet_suite.errors import PalletError
+from pallet_suite.labelling.dataset import Record
+from pallet_suite.masks.learned import Encoding, save_checkpoint
+from pallet_suite.masks.unet import MaskUNet
+from train.mask_dataset import MaskDataset
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings for `train_mask`."""
+
+    batch_size: int = 32
+    lr: float = 3e-3
+    weight_decay: float = 1e-5
+    dice_weight: float = 0.0
+    patience: int = 4
+    min_delta: float = 1e-3
+    max_batches: int | None = None  # per epoch; None = one pass over the training split
+    eval_batch_size: int = 64
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class EpochMetrics:
+    """One epoch: training loss, validation loss and the validation map scores."""
+
+    epoch: int
+    train_loss: float
+    val_loss: float
+    iou: float
+    precision: float
+    recall: float
+    lr: float
+    seconds: float
+
+
+@dataclass
+class TrainResult:
+    """Every epoch's metrics, the best epoch's and whether training stopped early."""
+
+    history: list[EpochMetrics] = field(default_factory=list)
+    best: EpochMetrics | None = None
+    stopped_early: bool = False
+
+    def as_dict(self) -> dict:
+        return {"history": [asdict(m) for m in self.history], "best": asdict(self.best) if self.best else None,
+                "stopped_early": self.stopped_early}
+
+
+def mask_loss(logits: torch.Tensor, target: torch.Tensor, fits: torch.Tensor, dice_weight: float = 0.0) -> torch.Tensor:
+    """Mean BCE over cells where the box fits, plus `dice_weight` x soft Dice loss over the same cells."""
+    weight = fits.float()
+    cells = weight.sum().clamp_min(1.0)
+    loss = (F.binary_cross_entropy_with_logits(logits, target, reduction="none") * weight).sum() / cells
+    if dice_weight:
+        prob = torch.sigmoid(logits) * weight
+        hit = target * weight
+        dice = 1.0 - (2.0 * (prob * hit).sum() + 1.0) / (prob.sum() + hit.sum() + 1.0)
+        loss = loss + dice_weight * dice
+    return loss
+
+
+def _batch(encoding: Encoding, records: Sequence[Record]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    inputs, fits = encoding.encode_batch([(r.query.state, r.query.box, r.query.orientation) for r in records])
+    target = torch.from_numpy(np.stack([r.label for r in records]).astype(np.float32))
+    return inputs, target, torch.from_numpy(fits)
+
+
+def evaluate(model: MaskUNet, encoding: Encoding, records: Sequence[Record], batch_size: int = 64,
+             dice_weight: float = 0.0) -> dict[str, float]:
+    """Loss, IoU, precision and recall of the geometry-restricted map (logit > 0) over `records`."""
+    model.eval()
+    tp = fp = fn = 0
+    loss_sum = 0.0
+    with torch.inference_mode():
+        for start in range(0, len(records), batch_size):
+            inputs, target, fits = _batch(encoding, records[start:start + batch_size])
+            logits = model(inputs)
+            loss_sum += float(mask_loss(logits, target, fits, dice_weight)) * len(inputs)
+            pred = (logits > 0) & fits
+            truth = target.bool()
+            tp += int((pred & truth).sum())
+            fp += int((pred & ~truth).sum())
+            fn += int((~pred & truth).sum())
+    return {"loss": loss_sum / max(len(records), 1),
+            "iou": tp / (tp + fp + fn) if tp + fp + fn else 1.0,
+            "precision": tp / (tp + fp) if tp + fp else 1.0,
+            "recall": tp / (tp + fn) if tp + fn else 1.0}
+
+
+def train_mask(model: MaskUNet, dataset: MaskDataset, epochs: int, config: TrainConfig = TrainConfig(),
+               encoding: Encoding | None = None, optimizer: torch.optim.Optimizer | None = None,
+               checkpoint: str | Path | None = None, progress: bool = True,
+               on_epoch: Callable[[EpochMetrics], None] | None = None) -> TrainResult:
+    """Train `model` in place on the dataset's training split for up to `epochs`; best weights are kept."""
+    if epochs < 1:
+        raise PalletError(f"epochs must be at least 1, got {epochs}")
+    encoding = encoding or Encoding.for_scenario(dataset.scenario)
+    train, val = dataset.split("train"), dataset.split("val")
+    if not train or not val:
+        raise PalletError(f"need training and validation records, have {len(train)} and {len(val)} "
+                          f"(at least {5} labelled records)")
+    optimizer = optimizer or torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    steps = len(range(0, len(train), config.batch_size))
+    if config.max_batches is not None:
+        steps = min(steps, config.max_batches)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=config.lr, total_steps=epochs * steps,
+                                                   pct_start=min(0.3, 1.0 / epochs))
+    rng = np.random.default_rng(config.seed)
+    result = TrainResult()
+    best_state, best_iou, stale = None, -1.0, 0
+    bar = tqdm(total=epochs * steps, desc="mask training", unit="batch", disable=not progress)
+    for epoch in range(1, epochs + 1):
+        started = time.perf_counter()
+        model.train()
+        order = rng.permutation(len(train))
+        losses = []
+        for step in range(steps):
+            idx = order[step * config.batch_size:(step + 1) * config.batch_size]
+            inputs, target, fits = _batch(encoding, [train[i] for i in idx])
+            loss = mask_loss(model(inputs), target, fits, config.dice_weight)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            schedule.step()
+            losses.append(loss.item())
+            bar.update()
+            bar.set_postfix(loss=f"{np.mean(losses[-20:]):.4f}")
+        scores = evaluate(model, encoding, val, config.eval_batch_size, config.dice_weight)
+        metrics = EpochMetrics(epoch, float(np.mean(losses)), scores["loss"], scores["iou"], scores["precision"],
+                               scores["recall"], float(optimizer.param_groups[0]["lr"]),
+                               time.perf_counter() - started)
+        result.history.append(metrics)
+        bar.write(f"epoch {epoch}: train loss {metrics.train_loss:.4f}  val loss {metrics.val_loss:.4f}  "
+                  f"IoU {metrics.iou:.4f}  precision {metrics.precision:.4f}  recall {metrics.recall:.4f}")
+        if on_epoch is not None:
+            on_epoch(metrics)
+        if metrics.iou > best_iou + config.min_delta or best_state is None:
+            best_iou, stale, result.best = metrics.iou, 0, metrics
+            best_state = copy.deepcopy(model.state_dict())
+            if checkpoint is not None:
+                save_checkpoint(checkpoint, model, encoding, extra={"metrics": asdict(metrics)})
+        else:
+            stale += 1
+            if stale >= config.patience:
+                result.stopped_early = True
+                break
+    bar.close()
+    model.load_state_dict(best_state)
+    model.eval()
+    return result
