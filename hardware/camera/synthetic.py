@@ -1,0 +1,89 @@
+"""A synthetic camera that draws AprilTag 36h11 markers at known poses, with sensor noise and blur (for tests).
+
+Each tag is the marker from `cv2.aruco.generateImageMarker` (black square of side `tag_size`)
+on a white quiet zone on a cardboard-coloured box top, projected through the pinhole model.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from hardware.camera.base import Frame, FrameSource, Intrinsics
+
+MARKER_PIXELS = 240
+QUIET_ZONE = 0.25  # white margin around the black square, as a fraction of the tag side
+
+
+@dataclass(frozen=True)
+class TagPlacement:
+    """A tag `tag_id` at pose (rotation, translation in m) in the camera frame; optional box top size (m)."""
+
+    tag_id: int
+    rotation: np.ndarray
+    translation: np.ndarray
+    top_size: tuple[float, float] | None = None
+
+
+def tag_corners(size: float, scale: float = 1.0) -> np.ndarray:
+    """Tag-frame corners (top-left, top-right, bottom-right, bottom-left; z = 0), the order ArUco reports."""
+    h = size * scale / 2.0
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+class SyntheticCamera(FrameSource):
+    """Renders the current `scene` (a list of TagPlacement) on every `read()`."""
+
+    def __init__(self, intrinsics: Intrinsics, tag_size: float, noise_std: float = 2.0, blur_sigma: float = 0.7,
+                 seed: int = 0, dictionary: int = cv2.aruco.DICT_APRILTAG_36h11) -> None:
+        self.intrinsics = intrinsics
+        self.tag_size = tag_size
+        self.noise_std = noise_std
+        self.blur_sigma = blur_sigma
+        self.rng = np.random.default_rng(seed)
+        self.dictionary = cv2.aruco.getPredefinedDictionary(dictionary)
+        self.scene: list[TagPlacement] = []
+        self._markers: dict[int, np.ndarray] = {}
+        self._time = 0.0
+
+    def _marker(self, tag_id: int) -> np.ndarray:
+        if tag_id not in self._markers:
+            inner = cv2.aruco.generateImageMarker(self.dictionary, tag_id, MARKER_PIXELS, borderBits=1)
+            pad = int(round(MARKER_PIXELS * QUIET_ZONE))
+            self._markers[tag_id] = cv2.copyMakeBorder(inner, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
+        return self._markers[tag_id]
+
+    def _project(self, points: np.ndarray, placement: TagPlacement) -> np.ndarray:
+        rvec, _ = cv2.Rodrigues(np.asarray(placement.rotation, dtype=float))
+        pixels, _ = cv2.projectPoints(points, rvec, np.asarray(placement.translation, dtype=float),
+                                      self.intrinsics.matrix, self.intrinsics.coefficients)
+        return pixels.reshape(-1, 2).astype(np.float32)
+
+    def render(self, scene: list[TagPlacement]) -> np.ndarray:
+        """A BGR image of `scene` on a grey floor, blurred and with Gaussian noise."""
+        width, height = self.intrinsics.width, self.intrinsics.height
+        image = np.full((height, width), 90, dtype=np.uint8)
+        for placement in scene:
+            if placement.top_size is not None:
+                lx, ly = placement.top_size
+                top = np.array([[-lx / 2, ly / 2, 0], [lx / 2, ly / 2, 0], [lx / 2, -ly / 2, 0], [-lx / 2, -ly / 2, 0]])
+                cv2.fillConvexPoly(image, np.round(self._project(top, placement)).astype(np.int32), 170,
+                                   lineType=cv2.LINE_AA)
+            marker = self._marker(placement.tag_id)
+            side = marker.shape[0]
+            source = np.array([[0, 0], [side, 0], [side, side], [0, side]], dtype=np.float32) - 0.5
+            target = self._project(tag_corners(self.tag_size, 1.0 + 2.0 * QUIET_ZONE), placement)
+            homography = cv2.getPerspectiveTransform(source, target)
+            warped = cv2.warpPerspective(marker, homography, (width, height), flags=cv2.INTER_AREA)
+            mask = cv2.warpPerspective(np.full_like(marker, 255), homography, (width, height), flags=cv2.INTER_AREA)
+            alpha = mask.astype(np.float32) / 255.0
+            image = (alpha * warped + (1.0 - alpha) * image).astype(np.uint8)
+        if self.blur_sigma > 0:
+            image = cv2.GaussianBlur(image, (0, 0), self.blur_sigma)
+        noisy = image.astype(np.float32) + self.rng.normal(0.0, self.noise_std, image.shape)
+        return cv2.cvtColor(np.clip(noisy, 0, 255).astype(np.uint8), cv2.COLOR_GRAY2BGR)
+
+    def read(self) -> Frame:
+        self._time += 1.0 / 30.0
+        return Frame(self.render(self.scene), self.intrinsics, timestamp=self._time)

@@ -1,0 +1,37 @@
+"""Errors of the real cell; each is a PalletError, so the CLI reports it as one line and exit code 2."""
+from __future__ import annotations
+
+from pallet_suite.errors import PalletError
+
+
+class HardwareError(PalletError):
+    """Base class for errors raised by the cell: calibration, motion, bus, camera, tags, safety."""
+
+
+class CalibrationError(HardwareError):
+    """The cell calibration file is missing or invalid."""
+
+
+class MotionError(HardwareError):
+    """A pose cannot be reached: no IK solution, outside the workspace, or beyond a joint limit."""
+
+
+class BusError(HardwareError):
+    """The CAN bus cannot be opened or a drive does not answer as CiA 402 requires."""
+
+
+class CameraError(HardwareError):
+    """A frame source cannot be opened, has no intrinsics, or has run out of frames."""
+
+
+class TagError(HardwareError):
+    """A tag reading that cannot be trusted: unknown id, ambiguous reading, or no tag seen."""
+
+
+class SafetyStop(HardwareError):
+    """The cell stopped for safety; `joint` names the drive (None: the whole arm) and `reason` says why."""
+
+    def __init__(self, joint: str | None, reason: str) -> None:
+        self.joint = joint
+        self.reason = reason
+        super().__init__(f"safety stop: {joint or 'arm'}: {reason}")

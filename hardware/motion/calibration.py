@@ -1,0 +1,181 @@
+"""The cell calibration: where the pallet, the buffer and the camera are in the robot base frame.
+
+All lengths are metres and angles degrees in the file (`assets/calibration/cell.yaml`); this module
+turns them into arrays and validates every field, naming the bad one.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from hardware.errors import CalibrationError
+from pallet_suite.scenario import ASSETS_DIR
+
+DEFAULT_CALIBRATION = ASSETS_DIR / "calibration" / "cell.yaml"
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """Rotation matrix about z by `yaw` radians."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+@dataclass(frozen=True)
+class Frame2D:
+    """A frame on a horizontal surface: origin (m, robot base frame) and yaw about z (rad)."""
+
+    origin: np.ndarray
+    yaw: float
+
+    def to_base(self, local: np.ndarray) -> np.ndarray:
+        """A point given in this frame, in the robot base frame."""
+        return self.origin + rot_z(self.yaw) @ np.asarray(local, dtype=float)
+
+
+@dataclass(frozen=True)
+class CameraCalibration:
+    """Pinhole intrinsics and the camera's pose in the robot base frame (OpenCV axes: z forward, y down)."""
+
+    width: int
+    height: int
+    matrix: np.ndarray
+    distortion: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+
+    def to_base(self, rotation_cam: np.ndarray, translation_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A pose seen in the camera frame, in the robot base frame (rotation, translation)."""
+        return self.rotation @ rotation_cam, self.position + self.rotation @ translation_cam
+
+
+@dataclass(frozen=True)
+class CanLayout:
+    """Node ids on the bus and the driver's watchdog and clamping settings."""
+
+    joint_node_ids: tuple[int, ...]
+    gripper_node_id: int
+    bitrate: int
+    heartbeat_timeout: float
+    feedback_timeout: float
+    clamp_margin: float
+    move_timeout_margin: float
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Everything the motion planner needs about the cell."""
+
+    robot: str
+    tool_offset: float
+    home: np.ndarray
+    joint_limits: np.ndarray
+    max_joint_speed: float
+    max_joint_acceleration: float
+    pallet: Frame2D
+    metres_per_cell: float
+    buffer_slots: tuple[Frame2D, ...]
+    slot_radius: float
+    approach_height: float
+    clearance: float
+    workspace: np.ndarray
+    camera: CameraCalibration
+    tolerance_position: float
+    tolerance_yaw: float
+    can: CanLayout
+    source: str = ""
+
+
+def _field(data: Any, path: str) -> Any:
+    node = data
+    for key in path.split("."):
+        if not isinstance(node, dict) or key not in node:
+            raise CalibrationError(f"calibration field '{path}' is missing")
+        node = node[key]
+    return node
+
+
+def _numbers(data: Any, path: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    value = _field(data, path)
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise CalibrationError(f"calibration field '{path}' must be numbers, got {value!r}") from None
+    if not np.all(np.isfinite(array)):
+        raise CalibrationError(f"calibration field '{path}' must be finite, got {value!r}")
+    if shape is not None and array.shape != shape:
+        raise CalibrationError(f"calibration field '{path}' must have shape {list(shape)}, got {value!r}")
+    return array
+
+
+def _positive(data: Any, path: str) -> float:
+    value = float(_numbers(data, path, ()))
+    if value <= 0:
+        raise CalibrationError(f"calibration field '{path}' must be positive, got {value}")
+    return value
+
+
+def _frame(data: Any, path: str) -> Frame2D:
+    return Frame2D(_numbers(data, f"{path}.origin", (3,)), math.radians(float(_numbers(data, f"{path}.yaw_deg", ()))))
+
+
+def load_calibration(path: str | Path | None = None) -> Calibration:
+    """Read and validate a cell calibration file (the bundled one by default)."""
+    file = Path(path) if path is not None else DEFAULT_CALIBRATION
+    if not file.is_file():
+        raise CalibrationError(f"calibration file not found: {file}")
+    try:
+        data = yaml.safe_load(file.read_text())
+    except yaml.YAMLError as exc:
+        raise CalibrationError(f"{file}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    home = _numbers(data, "robot.home")
+    limits = np.radians(_numbers(data, "robot.joint_limits_deg", (len(home), 2)))
+    if np.any(limits[:, 0] >= limits[:, 1]) or np.any(home < limits[:, 0]) or np.any(home > limits[:, 1]):
+        raise CalibrationError("calibration 'robot.joint_limits_deg' must be [min, max] pairs containing 'robot.home'")
+    slots = _field(data, "buffer.slots")
+    if not isinstance(slots, list) or not slots:
+        raise CalibrationError("calibration field 'buffer.slots' must be a non-empty list")
+    workspace = _numbers(data, "workspace", (2, 3))
+    if np.any(workspace[0] >= workspace[1]):
+        raise CalibrationError("calibration field 'workspace' must be [[min x, y, z], [max x, y, z]]")
+    intrinsics = _field(data, "camera.intrinsics")
+    matrix = np.array([[_positive(intrinsics, "fx"), 0.0, float(_numbers(intrinsics, "cx", ()))],
+                       [0.0, _positive(intrinsics, "fy"), float(_numbers(intrinsics, "cy", ()))],
+                       [0.0, 0.0, 1.0]])
+    camera = CameraCalibration(int(_positive(intrinsics, "width")), int(_positive(intrinsics, "height")), matrix,
+                               _numbers(intrinsics, "distortion", (5,)),
+                               _numbers(data, "camera.extrinsics.position", (3,)),
+                               quat_to_matrix(_numbers(data, "camera.extrinsics.quaternion", (4,))))
+    ids = _numbers(data, "can.joint_node_ids", (len(home),))
+    gripper_id = int(_positive(data, "can.gripper_node_id"))
+    if any(i != int(i) or not 1 <= i <= 127 for i in [*ids, gripper_id]) or len({*ids, gripper_id}) != len(ids) + 1:
+        raise CalibrationError("calibration 'can' node ids must be distinct integers in 1..127, one per joint")
+    can_layout = CanLayout(tuple(int(i) for i in ids), gripper_id, int(_positive(data, "can.bitrate")),
+                           _positive(data, "can.heartbeat_timeout_s"), _positive(data, "can.feedback_timeout_s"),
+                           math.radians(_positive(data, "can.clamp_margin_deg")),
+                           _positive(data, "can.move_timeout_margin_s"))
+    return Calibration(
+        robot=str(_field(data, "robot.model")), tool_offset=float(_numbers(data, "robot.tool_offset", ())),
+        home=home, joint_limits=limits,
+        max_joint_speed=_positive(data, "robot.max_joint_speed_deg_s") * math.pi / 180,
+        max_joint_acceleration=_positive(data, "robot.max_joint_acceleration_deg_s2") * math.pi / 180,
+        pallet=_frame(data, "pallet"), metres_per_cell=_positive(data, "pallet.metres_per_cell"),
+        buffer_slots=tuple(_frame({"slot": s}, "slot") for s in slots),
+        slot_radius=_positive(data, "buffer.slot_radius"),
+        approach_height=_positive(data, "motion.approach_height"), clearance=_positive(data, "motion.clearance"),
+        workspace=workspace, camera=camera,
+        tolerance_position=_positive(data, "tolerance.position"),
+        tolerance_yaw=math.radians(_positive(data, "tolerance.yaw_deg")), can=can_layout,
+        source=str(file))

@@ -1,0 +1,73 @@
+"""The simulated arm: one CiA 402 drive per joint plus the suction I/O node, all on one virtual CAN bus,
+ticked by a background thread and coupled to the MuJoCo arm model so a test sees where the tool went."""
+from __future__ import annotations
+
+import threading
+import time
+
+import canopen
+import numpy as np
+
+from hardware.motion.arm_model import ArmModel
+from hardware.sim.drive import SimulatedDrive
+from hardware.sim.gripper import SimulatedSuctionIO
+
+TICK_S = 0.005
+PUBLISH_EVERY = 2  # TPDOs every 10 ms, the event timer in the EDS
+
+
+class SimulatedArm:
+    """Drives at node ids `joint_ids` (one per arm joint, starting at `start` rad) and the I/O node at `gripper_id`."""
+
+    def __init__(self, arm: ArmModel, start: np.ndarray, channel: str, joint_ids: list[int],
+                 gripper_id: int) -> None:
+        self.arm = arm
+        self.network = canopen.Network()
+        self.network.connect(interface="virtual", channel=channel)
+        self.drives = [SimulatedDrive(self.network, node_id, float(q)) for node_id, q in zip(joint_ids, start)]
+        self.gripper = SimulatedSuctionIO(self.network, gripper_id)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="simulated-arm", daemon=True)
+
+    def start(self) -> "SimulatedArm":
+        """Power the nodes on (boot-up to PRE-OPERATIONAL, heartbeats start) and start ticking."""
+        for node in [*self.drives, self.gripper]:
+            node.power_on()
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        tick, last = 0, time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            dt, last = now - last, now
+            for node in [*self.drives, self.gripper]:
+                node.step(dt)
+            if tick % PUBLISH_EVERY == 0:
+                for node in [*self.drives, self.gripper]:
+                    node.publish()
+            tick += 1
+            self._stop.wait(max(0.0, TICK_S - (time.monotonic() - now)))
+
+    @property
+    def joint_positions(self) -> np.ndarray:
+        """Actual joint angles (rad) of the drives."""
+        return np.array([drive.angle for drive in self.drives])
+
+    def tool_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the tool really is: MuJoCo forward kinematics of the drives' actual positions."""
+        return self.arm.tool_pose(self.joint_positions)
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)
+        for node in [*self.drives, self.gripper]:
+            node.node.nmt.stop_heartbeat()
+        self.network.disconnect()
+
+    def __enter__(self) -> "SimulatedArm":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
