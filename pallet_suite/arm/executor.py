@@ -83,10 +83,13 @@ class ArmExecutor:
     """Drives a `Palletize` env through placements; `on_step(action)` sees every action sent."""
 
     def __init__(self, env: Palletize, config: MotionConfig = MotionConfig(),
-                 on_step: Callable[[np.ndarray], None] | None = None) -> None:
+                 on_step: Callable[[np.ndarray], None] | None = None,
+                 stepper: Callable[[np.ndarray], object] | None = None) -> None:
+        """`stepper` replaces `env.step` (e.g. a DataCollectionWrapper's step, to record a demo)."""
         if set(env.scenario.orientations) - {0, 1}:
             raise PalletError("the arm executor turns boxes about z only; use a z_only scenario (e.g. 'real')")
         self.env, self.config, self.on_step = env, config, on_step
+        self.stepper = stepper or env.step
         self.steps = 0
         self._robot_geoms = self._geom_ids(env.robots[0].robot_model.contact_geoms)
 
@@ -102,7 +105,7 @@ class ArmExecutor:
         if box is None:
             raise PalletError(f"buffer slot {placement.slot} is empty")
         placed = env.pallet.candidate(box, placement.orientation, *placement.cell)
-        body = env.sequence.buffer[placement.slot]
+        body = env.buffer_bodies[placement.slot]
         planned = release_pose(env.pallet, placed)
         planned[2] -= GAP_M
         result = Execution(ok=False, body=body, placed=placed, planned=planned)
@@ -127,7 +130,9 @@ class ArmExecutor:
         for waypoint in self._arc(np.array([top[0], top[1], travel_z])):
             self._move("approach", waypoint, yaw0, tol=cfg.waypoint_tol)
         self._move("approach", np.array([top[0], top[1], travel_z]), yaw0)
-        self._move("descend", top + np.array([0.0, 0.0, 0.002]), yaw0, slow=True)
+        self._move("descend", top + np.array([0.0, 0.0, 0.03]), yaw0, tol=cfg.waypoint_tol)
+        self._move("descend", top + np.array([0.0, 0.0, 0.002]), yaw0, slow=True,
+                   until=lambda: env.box_under_cup() == body)
         self._hold(True, cfg.grasp_steps)
         if env.held != body:
             raise ArmFailure("grasp failed", "grasp")
@@ -195,7 +200,7 @@ class ArmExecutor:
         return action, float(np.linalg.norm(err)), float(np.linalg.norm(rot_err))
 
     def _step(self, action: np.ndarray) -> None:
-        self.env.step(action)
+        self.stepper(action)
         self.steps += 1
         if self.on_step is not None:
             self.on_step(action)

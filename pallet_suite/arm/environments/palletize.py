@@ -29,7 +29,6 @@ from robosuite.utils.observables import Observable, sensor
 
 import pallet_suite.arm.models  # noqa: F401  (registers SuctionGripper with robosuite)
 from pallet_suite.arm.models import CrushableBox, PalletArena
-from pallet_suite.boxes import BoxSequence
 from pallet_suite.errors import PalletError
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.scene import GRAVITY, OPTION_ATTRS, box_physics
@@ -38,7 +37,8 @@ from pallet_suite.scenario import Scenario, load_scenario, parse_scenario
 SEAL_GAP = 0.01          # m: cup face to box top distance at which the vacuum seals
 PALLET_HEIGHT = 0.70     # m: pallet top above the floor (robot base is at 0.912 on its mount)
 PALLET_NEAR_X = 0.18     # m: pallet edge nearest the robot base
-PARK = np.array([-3.0, 3.0, 0.0])
+PARK = np.array([-3.0, 3.0, 0.0])   # head of the infeed queue (off-scene)
+PARK_PITCH = 0.5
 SOFT_RGBA, HARD_RGBA = (0.85, 0.72, 0.45, 1.0), (0.55, 0.35, 0.2, 1.0)
 
 
@@ -161,15 +161,18 @@ class Palletize(ManipulationEnv):
         super()._reset_internal()
         data = self.sim.data._data
         data.eq_active[self.weld_ids] = 0
+        data.qfrc_applied[:] = 0.0
         self.held = None
         self.pallet = PalletState(self.scenario)
         self.pallet_bodies: list[int] = []
-        # Items are body indices into self.boxes / self.box_types (BoxSequence only orders and buffers).
-        self.sequence = BoxSequence(list(range(len(self.boxes))), self.scenario.buffer_size, self.rng)
-        for i in range(len(self.boxes)):
-            self.set_box_pose(i, PARK + np.array([-0.5 * i, 0.0, 0.0]))
-        for slot in range(self.scenario.buffer_size):
-            self.deliver(slot)
+        # The infeed queue is physical: waiting boxes stand in a row at PARK in arrival order, and
+        # the buffer is what stands on the table slots. Everything the buffer does follows from
+        # the simulation state, so replaying a demo's actions reproduces every delivery.
+        order = self.rng.permutation(len(self.boxes))
+        for rank, i in enumerate(order):
+            self.set_box_pose(i, PARK + np.array([-PARK_PITCH * rank, 0.0, 0.0]))
+        self.sim.forward()
+        self._infeed()
         self.sim.forward()
 
     def set_box_pose(self, index: int, pos, quat=(1.0, 0.0, 0.0, 0.0), crush: float = 0.0) -> None:
@@ -182,16 +185,50 @@ class Palletize(ManipulationEnv):
         data.qvel[dof:dof + 6] = 0.0
         data.qvel[self.box_crush_dof[index]] = 0.0
 
-    def deliver(self, slot: int) -> None:
-        """Put the box now in buffer `slot` (if any) onto its place on the buffer table."""
-        index = self.sequence.buffer[slot]
-        if index is not None:
-            self.set_box_pose(index, self.slot_positions[slot] + np.array([0.0, 0.0, 0.0005]))
+    def _queue(self) -> list[int]:
+        """Waiting boxes, next first."""
+        data = self.sim.data._data
+        xs = data.qpos[self.box_qpos_adr]
+        waiting = [i for i in range(len(self.boxes)) if xs[i] < PARK[0] + PARK_PITCH / 2]
+        return sorted(waiting, key=lambda i: -xs[i])
+
+    def _slot_box(self, slot: int) -> int | None:
+        data = self.sim.data._data
+        for i in range(len(self.boxes)):
+            pos = data.qpos[self.box_qpos_adr[i]:self.box_qpos_adr[i] + 3]
+            if np.linalg.norm(pos[:2] - self.slot_positions[slot][:2]) < 0.03 and \
+                    abs(pos[2] - self.slot_positions[slot][2]) < 0.02:
+                return i
+        return None
+
+    def _infeed(self) -> None:
+        """The conveyor: while nothing is held, put the next waiting box on every empty slot."""
+        if self.held is not None:
+            return
+        queue = self._queue()
+        for slot in range(self.scenario.buffer_size):
+            if queue and self._slot_box(slot) is None:
+                self.set_box_pose(queue.pop(0), self.slot_positions[slot] + np.array([0.0, 0.0, 0.0005]))
+
+    def _post_action(self, action):
+        result = super()._post_action(action)
+        self._infeed()
+        return result
+
+    @property
+    def buffer_bodies(self) -> tuple[int | None, ...]:
+        """Box index on each buffer slot (None for an empty slot)."""
+        return tuple(self._slot_box(k) for k in range(self.scenario.buffer_size))
 
     @property
     def buffer(self) -> tuple:
         """The buffer as Box types (None for an empty slot), what a planner sees."""
-        return tuple(None if i is None else self.box_types[i] for i in self.sequence.buffer)
+        return tuple(None if i is None else self.box_types[i] for i in self.buffer_bodies)
+
+    @property
+    def remaining(self) -> int:
+        """Boxes not yet on the pallet: waiting, on the buffer table, or held."""
+        return len(self.boxes) - len(self.pallet_bodies)
 
     # ---- box state -----------------------------------------------------------------------
     def box_pose(self, index: int) -> np.ndarray:
@@ -225,15 +262,12 @@ class Palletize(ManipulationEnv):
             pose[3:7] = quat
         return pose
 
-    def commit_placement(self, slot: int, placed: PlacedBox, body: int) -> None:
-        """Adopt the arm's settled poses as the pallet state, add `placed`, refill buffer `slot`."""
+    def commit_placement(self, placed: PlacedBox, body: int) -> None:
+        """Adopt the arm's settled poses as the pallet state and add `placed` (bookkeeping only)."""
         for row, index in enumerate(self.pallet_bodies):
             self.pallet.poses[row] = self.oracle_pose(index, self.pallet.placed[row].orientation)
         self.pallet.add(placed, self.oracle_pose(body, placed.orientation))
         self.pallet_bodies.append(body)
-        self.sequence.take(slot)
-        self.deliver(slot)
-        self.sim.forward()
 
     # ---- action: arm controller + vacuum ---------------------------------------------------
     @property
@@ -266,7 +300,7 @@ class Palletize(ManipulationEnv):
             return
         if self.held is not None:
             return
-        index = self._box_under_cup()
+        index = self.box_under_cup()
         if index is None:
             return
         model = self.sim.model._model
@@ -287,7 +321,7 @@ class Palletize(ManipulationEnv):
         data.eq_active[eq] = 1
         self.held = index
 
-    def _box_under_cup(self) -> int | None:
+    def box_under_cup(self) -> int | None:
         """The box whose top face the cup is on (within SEAL_GAP, inside the footprint), if any."""
         cup = self.eef_pos
         data = self.sim.data._data

@@ -1,0 +1,68 @@
+"""Headless replay of robosuite hdf5 demos (robosuite's own playback script needs a window).
+
+`states` mode sets every recorded state in turn; `actions` mode restores the first state and
+steps the env with the recorded actions, comparing each resulting state with the recorded one.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from pallet_suite.errors import PalletError
+
+
+def replay_demo(path: str | Path, mode: str = "actions", video: str | None = None) -> dict:
+    """Replay every demo in `path`; per demo the largest |replayed - recorded| state difference."""
+    import h5py
+    import robosuite
+
+    import pallet_suite.arm.environments.palletize  # noqa: F401  (registers the task)
+    from pallet_suite.arm.deploy import VideoRecorder
+
+    if mode not in ("states", "actions"):
+        raise PalletError(f"mode must be 'states' or 'actions', got {mode!r}")
+    path = Path(path)
+    if not path.is_file():
+        raise PalletError(f"demo file not found: {path}")
+    try:
+        handle = h5py.File(path, "r")
+    except OSError as exc:
+        raise PalletError(f"{path}: not an hdf5 file ({exc})") from None
+    with handle as f:
+        if "data" not in f or "env" not in f["data"].attrs:
+            raise PalletError(f"{path}: not a robosuite demo file (no data group with an env attribute)")
+        info = json.loads(f["data"].attrs["env_info"])
+        env = robosuite.make(f["data"].attrs["env"], **info, has_offscreen_renderer=video is not None,
+                             use_camera_obs=False)
+        recorder = VideoRecorder(env, video, every=4) if video is not None else None
+        demos = []
+        for name in sorted(f["data"].keys(), key=lambda k: int(k.split("_")[-1])):
+            group = f["data"][name]
+            states, actions = np.array(group["states"]), np.array(group["actions"])
+            env.reset()
+            env.reset_from_xml_string(env.edit_model_xml(group.attrs["model_file"]))
+            env.sim.reset()
+            env.sim.set_state_from_flattened(states[0])
+            env.sim.forward()
+            worst = 0.0
+            if mode == "states":
+                for state in states:
+                    env.sim.set_state_from_flattened(state)
+                    env.sim.forward()
+                    if recorder is not None:
+                        recorder()
+            else:
+                for j, action in enumerate(actions):
+                    env.step(action)
+                    if recorder is not None:
+                        recorder()
+                    if j + 1 < len(states):
+                        worst = max(worst, float(np.abs(env.sim.get_state().flatten() - states[j + 1]).max()))
+            demos.append({"demo": name, "steps": int(len(actions)), "max_state_error": worst})
+        if recorder is not None:
+            recorder.close()
+        env.close()
+    return {"file": str(path), "mode": mode, "demos": demos,
+            "max_state_error": max((d["max_state_error"] for d in demos), default=0.0), "video": video}
