@@ -101,3 +101,11 @@ def test_pickled_objects_are_refused(paper, tmp_path):
     torch.save(state, folder / "mask.pt")
     with pytest.raises(CheckpointError, match="do not load"):
         load_checkpoint(folder)
+
+
+def test_bench_reports_its_keys():
+    from pallet_suite.benchmarks.mask import run
+
+    metrics, config = run(repeats=2, seed=0)
+    assert {"mask_infer_ms_median", "mask_infer_ms_per_sample_batch16"} <= set(metrics)
+    assert all(v > 0 for v in metrics.values()) and config["threads"] == 1

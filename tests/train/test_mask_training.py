@@ -78,3 +78,22 @@ def test_early_stopping(quick):
     result = train_mask(new_model(Encoding.for_scenario(quick)), dataset, 30,
                         TrainConfig(batch_size=8, lr=1e-9, patience=2, min_delta=0.5), progress=False)
     assert result.stopped_early and len(result.history) == 3
+
+
+def test_mask_train_command_writes_the_run_folder(quick, tmp_path):
+    from click.testing import CliRunner
+
+    from pallet_suite.cli import main
+    from train.mask_offline import generate
+
+    generate(quick, tmp_path / "shards", 10, seed=4)
+    out = tmp_path / "run"
+    result = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(out), "--epochs", "2",
+                                       "--batch-size", "4", "--widths", "4,8", "--threads", "1", "--json"])
+    assert result.exit_code == 0, result.output
+    assert {"mask.pt", "mask.json", "metrics.csv", "curves.png", "compare.png", "train.json"} <= \
+        {p.name for p in out.iterdir()}
+    assert len((out / "metrics.csv").read_text().splitlines()) == 3
+    assert make_learned_mask(quick, checkpoint=out).model.config.widths == (4, 8)
+    bad = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(out), "--widths", "a"])
+    assert bad.exit_code == 2 and "widths" in bad.output
