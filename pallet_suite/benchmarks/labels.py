@@ -1,9 +1,13 @@
 """`pallet bench labels`: seconds per 25 x 25 map on one core, simulations per map, 2-worker speed-up.
 
 States come from mid-episode random play on the paper preset (see pallet_suite.labelling.states).
+Serial figures are the labelling process's CPU seconds (one core; robust to other load on the
+machine), with wall seconds beside them; the speed-up is wall time of a warm 1-worker pool over a
+warm 2-worker pool and is only meaningful on an otherwise idle machine (the config records the load).
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -29,23 +33,28 @@ def _farm_seconds(scenario, records: list[Record], workers: int) -> float:
 def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
     """Label `repeats` random-play maps serially (fast and plain paths), then with 1 and 2 workers."""
     maps = repeats or DEFAULT_MAPS
+    load = os.getloadavg()[0]
     scenario = load_scenario(preset="paper")
     queries = mid_episode_queries(scenario, maps, seed)
-    timings = {True: [], False: []}
+    timings: dict[bool, list[float]] = {True: [], False: []}
+    wall = []
     sims, agree = [], 0
     for query in queries:
         results = {}
         for fast in (True, False):
             labeller = Labeller.for_scenario(scenario, fast=fast)
-            start = time.perf_counter()
+            start, start_wall = time.process_time(), time.perf_counter()
             results[fast] = labeller.label(query.state, query.box, query.orientation, query.seed)
-            timings[fast].append(time.perf_counter() - start)
+            timings[fast].append(time.process_time() - start)
+            if fast:
+                wall.append(time.perf_counter() - start_wall)
         sims.append(results[True].sims)
         agree += bool((results[True].feasible == results[False].feasible).all())
     records = [Record(i, q) for i, q in enumerate(queries)]
     one, two = _farm_seconds(scenario, records, 1), _farm_seconds(scenario, records, 2)
     metrics = {
         "label_map_s_median": float(np.median(timings[True])),
+        "label_map_wall_s_median": float(np.median(wall)),
         "label_map_plain_s_median": float(np.median(timings[False])),
         "label_speedup_2_workers": one / two,
         "sims_per_map_median": float(np.median(sims)),
@@ -53,5 +62,7 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
     }
     config = {"preset": "paper", "maps": maps, "seed": seed, "boxes_on_pallet_median":
               float(np.median([len(q.state.placed) for q in queries])), "draws": 1, "rule": "all",
-              "serial": "one process, one core", "farm": "process pool, 1 vs 2 workers, warm"}
+              "serial": "one process, one core", "farm": "process pool, 1 vs 2 workers, warm", "cpus": os.cpu_count(),
+              "load_average_1min_at_start": load,
+              "load_average_1min_at_end": os.getloadavg()[0]}
     return metrics, config

@@ -44,7 +44,7 @@ def label(source: str, out: str, workers: int, label_backend: str, seed: int | N
         sims = 0
         with LabelFarm(scenario, workers, label_backend, LabelConfig(draws, rule)) as farm, \
                 tqdm(total=len(todo), desc="labelling", unit="map") as bar:
-            for item in farm.imap(todo):
+            for item in farm.imap(todo) if todo else ():
                 writer.append(dataclasses.replace(by_index[item.index], label=item.label))
                 sims += item.sims
                 bar.update()

@@ -17,7 +17,7 @@ import numpy as np
 
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import Record
-from pallet_suite.labelling.labeller import LabelConfig, Labeller
+from pallet_suite.labelling.labeller import LabelConfig, Labeller, shortcuts
 from pallet_suite.scenario import Scenario
 
 BACKENDS = ("pool", "ray")
@@ -51,6 +51,11 @@ def _label_record(record: Record) -> Labelled:
     return Labelled(record.index, result.feasible, result.sims)
 
 
+def _cost(record: Record) -> int:
+    query = record.query
+    return int(shortcuts(query.state, query.box, query.orientation).to_simulate.sum())
+
+
 class LabelFarm:
     """Labels records with `workers` processes on `backend`; use as a context manager."""
 
@@ -81,6 +86,8 @@ class LabelFarm:
         indices = [r.index for r in records]
         if len(set(indices)) != len(indices):
             raise FarmError("records passed to the farm must have distinct indices")
+        # Longest jobs first (cells needing physics), so no worker is left with a long map at the end.
+        records = sorted(records, key=_cost, reverse=True)
         if self.backend == "ray":
             yield from self._imap_ray(records)
         else:

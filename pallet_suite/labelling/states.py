@@ -65,3 +65,29 @@ def mid_episode_queries(scenario: Scenario, count: int, seed: int = 0,
         queries.append(Query(state, boxes[int(rng.integers(len(boxes)))], int(rng.choice(scenario.orientations)),
                              int(rng.integers(2 ** 31))))
     return queries
+
+
+def main(argv: list[str] | None = None) -> None:
+    """`python -m pallet_suite.labelling.states OUT --preset paper --states 100`: random-play states to label."""
+    import click
+
+    from pallet_suite.commands.options import scenario_options
+
+    @click.command()
+    @click.argument("out", type=click.Path(dir_okay=False))
+    @scenario_options(default="paper")
+    @click.option("--states", default=100, show_default=True, type=click.IntRange(1))
+    @click.option("--seed", default=0, show_default=True, type=int)
+    def command(out: str, scenario: Scenario, states: int, seed: int) -> None:
+        """Write STATES unlabelled mid-episode random-play queries to the shard file OUT."""
+        from pallet_suite.labelling.dataset import Record, write_shard
+
+        queries = mid_episode_queries(scenario, states, seed)
+        write_shard(out, scenario, [Record(i, q) for i, q in enumerate(queries)])
+        click.echo(f"wrote {states} states to {out}; label them with `pallet label {out} LABELS`")
+
+    command.main(args=argv, standalone_mode=True)
+
+
+if __name__ == "__main__":
+    main()
