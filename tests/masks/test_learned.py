@@ -109,3 +109,20 @@ def test_bench_reports_its_keys():
     metrics, config = run(repeats=2, seed=0)
     assert {"mask_infer_ms_median", "mask_infer_ms_per_sample_batch16"} <= set(metrics)
     assert all(v > 0 for v in metrics.values()) and config["threads"] == 1
+
+
+def test_learned_mask_drives_the_env(quick, tmp_path):
+    """The env asks the provider for each step's map and projects the chosen cell onto it."""
+    import gymnasium
+
+    import pallet_suite  # noqa: F401  (registers the env)
+
+    mask = make_learned_mask(quick, seed=2)
+    with torch.no_grad():
+        mask.model.head.bias.fill_(50.0)  # an open map: every fitting cell allowed
+    folder = save_checkpoint(tmp_path / "ck", mask.model, mask.encoding)
+    env = gymnasium.make("pallet_suite/Palletize-v0", preset="quick", mask="learned", mask_checkpoint=str(folder))
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.array([0, 0, 11, 11]))  # off-pallet corner: projected onto the map
+    assert info["placed"] == 1 and not terminated
+    env.close()
