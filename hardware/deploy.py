@@ -26,7 +26,7 @@ from hardware.tags.detect import TagDetector
 from hardware.tags.registry import TagRegistry, load_registry
 from pallet_suite.boxes import BoxSequence
 from pallet_suite.errors import PlacementError
-from pallet_suite.pallet import PalletState
+from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.planners.base import Planner, PlanningState
 from pallet_suite.scenario import Scenario
 
@@ -55,8 +55,23 @@ def open_camera(camera: str, calibration: Calibration, registry: TagRegistry, se
     return VideoCaptureSource(camera, camera_intrinsics(calibration))
 
 
+def _signed_yaw(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
 def _yaw_error(a: float, b: float) -> float:
-    return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
+    return abs(_signed_yaw(a - b))
+
+
+def released_pose(calibration: Calibration, placed: PlacedBox, tool_position: np.ndarray, yaw_offset: float) -> np.ndarray:
+    """The pallet-state pose row of a box let go with the tool at `tool_position` (base frame, box top centre).
+
+    Bottom-centre position in the pallet frame (m), the yaw left over from the release as a
+    quaternion, no crush: what the cell knows about a box it has just put down.
+    """
+    local = calibration.pallet.to_local(tool_position)
+    local[2] -= placed.extent[2] * calibration.metres_per_cell
+    return np.array([*local, math.cos(yaw_offset / 2), 0.0, 0.0, math.sin(yaw_offset / 2), 0.0])
 
 
 def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_interface: str, can_channel: str,
@@ -154,7 +169,8 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
                                   yaw_error_deg=math.degrees(yaw_error),
                                   within_tolerance=bool(error <= calibration.tolerance_position
                                                         and yaw_error <= calibration.tolerance_yaw))
-            pallet.add(placed)
+                    pose = released_pose(calibration, placed, position, _signed_yaw(yaw - waypoint.pose.yaw))
+            pallet.add(placed, pose)
             placed_tags.add(chosen.tag_id)
             record["placed"] = True
             if arrivals is not None:

@@ -16,6 +16,8 @@ import canopen
 from hardware.errors import BusError
 
 LOG_SUFFIXES = (".asc", ".blf")
+# How long the receive thread blocks per read: it bounds how long a disconnect waits (canopen's default is 1 s).
+NOTIFIER_CYCLE_S = 0.05
 
 
 class LoggedNetwork(canopen.Network):
@@ -37,6 +39,7 @@ class CanLink:
     def __init__(self, interface: str, channel: str, bitrate: int | None = None, log_path: str | None = None) -> None:
         self.interface, self.channel = interface, channel
         self.network = LoggedNetwork()
+        self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE_S
         self.logger: can.Listener | None = None
         if log_path is not None:
             if Path(log_path).suffix.lower() not in LOG_SUFFIXES:

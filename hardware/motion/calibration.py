@@ -44,6 +44,10 @@ class Frame2D:
         """A point given in this frame, in the robot base frame."""
         return self.origin + rot_z(self.yaw) @ np.asarray(local, dtype=float)
 
+    def to_local(self, point: np.ndarray) -> np.ndarray:
+        """A robot-base-frame point in this frame."""
+        return rot_z(self.yaw).T @ (np.asarray(point, dtype=float) - self.origin)
+
 
 @dataclass(frozen=True)
 class CameraCalibration:

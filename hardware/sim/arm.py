@@ -8,6 +8,7 @@ import time
 import canopen
 import numpy as np
 
+from hardware.can.bus import NOTIFIER_CYCLE_S
 from hardware.motion.arm_model import ArmModel
 from hardware.sim.drive import SimulatedDrive
 from hardware.sim.gripper import SimulatedSuctionIO
@@ -23,6 +24,7 @@ class SimulatedArm:
                  gripper_id: int) -> None:
         self.arm = arm
         self.network = canopen.Network()
+        self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE_S
         self.network.connect(interface="virtual", channel=channel)
         self.drives = [SimulatedDrive(self.network, node_id, float(q)) for node_id, q in zip(joint_ids, start)]
         self.gripper = SimulatedSuctionIO(self.network, gripper_id)

@@ -1,0 +1,76 @@
+"""Fixtures of the hardware tests: the cell calibration (and a faster-moving copy), the arm model, a first-fit planner."""
+from __future__ import annotations
+
+import itertools
+
+import pytest
+import yaml
+
+from hardware.motion.arm_model import ArmModel
+from hardware.motion.calibration import DEFAULT_CALIBRATION, load_calibration
+from hardware.tags.registry import load_registry
+from pallet_suite.planners.base import Placement, Planner, PlanningState
+from pallet_suite.scenario import load_scenario
+
+_channels = itertools.count()
+
+
+@pytest.fixture
+def channel() -> str:
+    """A fresh virtual CAN channel per test, so no frames leak between tests."""
+    return f"test-hw-{next(_channels)}"
+
+
+@pytest.fixture(scope="session")
+def real():
+    return load_scenario(preset="real")
+
+
+@pytest.fixture(scope="session")
+def calibration():
+    return load_calibration()
+
+
+@pytest.fixture(scope="session")
+def fast_calibration(tmp_path_factory):
+    """The bundled calibration with joints four times faster, so a full dry run fits the test budget."""
+    data = yaml.safe_load(DEFAULT_CALIBRATION.read_text())
+    data["robot"]["max_joint_speed_deg_s"] *= 4
+    data["robot"]["max_joint_acceleration_deg_s2"] *= 16
+    path = tmp_path_factory.mktemp("calibration") / "fast.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return load_calibration(path)
+
+
+@pytest.fixture(scope="session")
+def arm(calibration):
+    return ArmModel(calibration.robot, calibration.tool_offset)
+
+
+@pytest.fixture(scope="session")
+def registry():
+    return load_registry()
+
+
+class FirstFitPlanner(Planner):
+    """Lowest fully supported cell, scanning x then y, orientation 0 before 1 (a tiny planner for tests)."""
+
+    name = "first-fit"
+
+    def plan(self, state: PlanningState) -> Placement:
+        pallet = state.pallet
+        for slot, box in enumerate(state.buffer):
+            if box is None:
+                continue
+            for orientation in pallet.scenario.orientations:
+                extent = pallet.extent(box, orientation)
+                for x in range(pallet.shape[0]):
+                    for y in range(pallet.shape[1]):
+                        if pallet.fits(box, orientation, x, y) and pallet.support(x, y, extent)[0] == 1.0:
+                            return Placement(slot, orientation, (x, y))
+        return Placement(0, 0, (0, 0))
+
+
+@pytest.fixture
+def first_fit() -> FirstFitPlanner:
+    return FirstFitPlanner()
