@@ -1,0 +1,132 @@
+"""The layout of a training run's folder and its atomic checkpoints.
+
+    DIR/config.json            the run's settings (scenario included), written when the run starts
+    DIR/latest.json            {"checkpoint": "ckpt-...", "timesteps": T}: the newest complete checkpoint
+    DIR/ckpt-<T>/              policy.zip, vecnormalize.pkl, state.json, config.json and, for the
+                               online mask, mask.pt / mask.json / optimizer.pt / dataset.npz
+    DIR/mask.pt, DIR/mask.json the newest mask, so `pallet eval --checkpoint DIR --mask learned` finds it
+    DIR/episodes.csv           one row per finished episode
+    DIR/updates.csv            one row per policy update (rates, utilisation, IoU, steps/s)
+    DIR/tb/                    TensorBoard events
+
+A checkpoint folder is filled under a temporary name, renamed into place (atomic on one file
+system), and only then does `latest.json` (replaced atomically) point at it; older folders are
+removed afterwards. A kill at any moment leaves the previous checkpoint intact and named. A
+checkpoint folder on its own is a complete planner (what `assets/checkpoints/<preset>/` holds).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Callable, Sequence
+
+from pallet_suite.errors import CheckpointError
+
+CONFIG_FILE = "config.json"
+LATEST_FILE = "latest.json"
+POLICY_FILE = "policy.zip"
+NORMALIZER_FILE = "vecnormalize.pkl"
+STATE_FILE = "state.json"
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Write JSON atomically (temporary file in the same folder, then os.replace)."""
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            json.dump(data, handle, indent=2)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"{path}: unreadable ({exc})") from None
+
+
+def save_checkpoint(run_dir: Path, timesteps: int, fill: Callable[[Path], None], keep: int = 1) -> Path:
+    """Create DIR/ckpt-<timesteps> with `fill(folder)`, point latest.json at it, drop older ones."""
+    name = f"ckpt-{timesteps:010d}"
+    final = run_dir / name
+    staging = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=run_dir))
+    try:
+        fill(staging)
+        if final.exists():
+            shutil.rmtree(final)
+        os.rename(staging, final)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    write_json(run_dir / LATEST_FILE, {"checkpoint": name, "timesteps": timesteps})
+    folders = sorted(p for p in run_dir.glob("ckpt-*") if p.is_dir() and p.name != name)
+    for old in folders[:max(0, len(folders) - (keep - 1))]:
+        shutil.rmtree(old, ignore_errors=True)
+    for stale in run_dir.glob(".ckpt-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    return final
+
+
+def latest_checkpoint(path: str | Path) -> Path:
+    """The checkpoint folder a run folder points at, or `path` itself if it is a checkpoint folder."""
+    path = Path(path)
+    if (path / LATEST_FILE).is_file():
+        folder = path / read_json(path / LATEST_FILE).get("checkpoint", "")
+        if not (folder / POLICY_FILE).is_file():
+            raise CheckpointError(f"{path}: latest.json points at a missing checkpoint {folder.name}")
+        return folder
+    if (path / POLICY_FILE).is_file():
+        return path
+    raise CheckpointError(f"no trained planner at {path} (needs {LATEST_FILE} or {POLICY_FILE})")
+
+
+class CsvLog:
+    """An append-only CSV with fixed columns, flushed per row; `truncate` drops rows past a timestep."""
+
+    def __init__(self, path: Path, columns: Sequence[str]) -> None:
+        self.path, self.columns = path, list(columns)
+        new = not path.exists() or path.stat().st_size == 0
+        self._handle = open(path, "a", newline="")
+        self._writer = csv.DictWriter(self._handle, fieldnames=self.columns, extrasaction="ignore")
+        if new:
+            self._writer.writeheader()
+            self._handle.flush()
+
+    def append(self, row: dict) -> None:
+        self._writer.writerow(row)
+        self._handle.flush()
+
+    def close(self) -> None:
+        self._handle.close()
+
+    @staticmethod
+    def truncate(path: Path, timesteps: int) -> None:
+        """Keep only rows with `timesteps` <= the given value (what the checkpoint has seen)."""
+        if not path.exists():
+            return
+        with open(path, newline="") as handle:
+            reader = csv.DictReader(handle)
+            columns, rows = reader.fieldnames or [], [r for r in reader if int(float(r["timesteps"])) <= timesteps]
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+        with os.fdopen(fd, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=columns)
+            writer.writeheader()
+            writer.writerows(rows)
+        os.replace(tmp, path)
+
+
+def read_csv(path: Path) -> list[dict]:
+    """Rows of a run's CSV log (empty when the file does not exist)."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))

@@ -1,0 +1,53 @@
+"""`pallet train`: PPO with online mask learning (or a baseline) on a scenario, into a run folder."""
+from __future__ import annotations
+
+import json
+
+import click
+
+from pallet_suite.commands.options import scenario_options
+
+
+@click.command()
+@scenario_options(default="paper")
+@click.option("--steps", required=True, type=click.IntRange(1), help="Total env steps (the target when resuming).")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Run folder (config, logs, checkpoints).")
+@click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint.")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--mask", "mask_name", default="online", show_default=True,
+              type=click.Choice(["online", "heuristic", "none", "physics"]),
+              help="online: learned inside the loop (the paper); physics: the oracle, an upper bound.")
+@click.option("--selection", default="policy", show_default=True, type=click.Choice(["policy", "random"]))
+@click.option("--placement", default="policy", show_default=True, type=click.Choice(["policy", "random"]))
+@click.option("--masking", default="project", show_default=True, type=click.Choice(["project", "logits"]),
+              help="project: move the cell to the nearest feasible one (paper); logits: MaskablePPO.")
+@click.option("--envs", default=2, show_default=True, type=click.IntRange(1), help="Env processes.")
+@click.option("--n-steps", default=128, show_default=True, type=click.IntRange(8), help="Rollout steps per env.")
+@click.option("--record-prob", default=0.1, show_default=True, type=click.FloatRange(0, 1),
+              help="Probability of recording a non-unstable step for mask labelling.")
+@click.option("--mask-epochs", default=3, show_default=True, type=click.IntRange(1), help="Mask epochs per update.")
+@click.option("--label-workers", default=2, show_default=True, type=click.IntRange(1))
+@click.option("--json", "as_json", is_flag=True, help="Print the last update's metrics as JSON.")
+def train(scenario, steps, out, resume, seed, mask_name, selection, placement, masking, envs, n_steps, record_prob,
+          mask_epochs, label_workers, as_json) -> None:
+    """Train a planner; on --resume the settings come from the run folder and only --steps applies."""
+    import torch
+
+    from train.agent import AgentConfig
+    from train.online_mask import OnlineMaskConfig
+    from train.run import RunConfig, TrainingRun
+
+    torch.set_num_threads(1)
+    config = None if resume else RunConfig(
+        scenario=scenario.to_dict(), steps=steps, seed=seed, mask=mask_name, selection=selection,
+        placement=placement, masking=masking, envs=envs, record_probability=record_prob,
+        agent=AgentConfig(n_steps=n_steps, batch_size=min(128, n_steps * envs)),
+        online=OnlineMaskConfig(epochs=mask_epochs, label_workers=label_workers))
+    run = TrainingRun.open(out, config, resume, steps)
+    last = run.train(progress=not as_json)
+    if as_json:
+        click.echo(json.dumps(last, indent=2, default=float))
+    else:
+        click.echo(f"trained {run.config.steps} steps into {out}: " + ", ".join(
+            f"{k} {v:.3f}" for k, v in last.items() if k in ("utilization", "success_rate", "mask_iou")
+            and isinstance(v, float)))

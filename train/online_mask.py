@@ -1,0 +1,213 @@
+"""Online mask learning inside the PPO loop: batched inference in the main process, labelling and
+retraining at every policy update.
+
+Where inference runs: in the main process, between env steps. `MaskVecEnv` sits between PPO and
+the env processes; when PPO hands it the actions of all K envs, it rebuilds each env's pallet from
+the observation it already holds (`train.observation`), asks the learned mask once, batched, for
+the K chosen (box, orientation) maps, and sends each env its action together with its map. The
+network therefore exists once: the env processes never hold weights, nothing is broadcast after a
+mask update (the next step already uses the new weights), and K single-box forward passes become
+one batched pass. The cost is a 25 x 25 bool map per env per step through the pipe (~600 bytes).
+
+`OnlineMask` owns the network, the FIFO dataset, the optimiser and the labelling farm. `update`
+takes the queries the envs recorded during the rollout (the paper's recording policy, applied in
+`train.envs.TrainEnv`), labels them with the physics farm, appends them to the dataset, trains a
+few epochs and returns the validation scores. The network starts random and no heuristic is
+involved anywhere.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+
+from pallet_suite.labelling.dataset import Record
+from pallet_suite.labelling.farm import LabelFarm
+from pallet_suite.labelling.states import Query
+from pallet_suite.masks.learned import Encoding, LearnedMask, load_checkpoint, new_model, save_checkpoint
+from pallet_suite.scenario import Scenario
+from train.envs import marginal_action_mask
+from train.mask_dataset import DEFAULT_CAPACITY, MaskDataset
+from train.mask_training import TrainConfig, train_mask
+from train.observation import ObservationCodec
+
+DATASET_FILE = "dataset.npz"
+OPTIMIZER_FILE = "optimizer.pt"
+
+
+@dataclass(frozen=True)
+class OnlineMaskConfig:
+    """How the mask learns during training: epochs per update, batches per epoch, farm size, FIFO size."""
+
+    epochs: int = 3
+    max_batches: int = 16
+    batch_size: int = 32
+    lr: float = 3e-3
+    label_workers: int = 2
+    capacity: int = DEFAULT_CAPACITY
+
+
+class MaskVecEnv(VecEnvWrapper):
+    """Runs the learned mask for all envs at once in this process and sends each env its map.
+
+    With `selection="random"` the slot is drawn here (uniform over filled slots), since the map
+    must be for the box the env will place. `env_method("action_masks")` (MaskablePPO) is answered
+    here too, from one batched pass over every (slot, orientation) of every env.
+    """
+
+    def __init__(self, venv: VecEnv, mask: LearnedMask, scenario: Scenario, selection: str = "policy",
+                 seed: int = 0) -> None:
+        super().__init__(venv)
+        self.mask, self.scenario, self.selection = mask, scenario, selection
+        self.decoder = ObservationCodec(scenario)
+        self.rng = np.random.default_rng([seed, 11])
+        self._obs: dict[str, np.ndarray] | None = None
+        self._maps: np.ndarray | None = None  # (K, N, O, L, W) from the last action_masks call
+
+    def reset(self):
+        self._obs, self._maps = self.venv.reset(), None
+        return self._obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.array(actions, dtype=np.int64, copy=True)
+        grid = self.scenario.grid_shape[:2]
+        maps = np.zeros((self.num_envs, *grid), dtype=bool)
+        requests, where = [], []
+        for i in range(self.num_envs):
+            buffer = self.decoder.buffer(self._obs["buffer"][i])
+            if self.selection == "random":
+                filled = [s for s, b in enumerate(buffer) if b is not None]
+                if filled:
+                    actions[i, 0] = filled[int(self.rng.integers(len(filled)))]
+            slot, index = int(actions[i, 0]), int(actions[i, 1])
+            if buffer[slot] is None:
+                continue
+            if self._maps is not None:
+                maps[i] = self._maps[i, slot, index]
+                continue
+            requests.append((self.decoder.state(self._obs["pallet"][i]), buffer[slot],
+                             self.scenario.orientations[index]))
+            where.append(i)
+        if requests:
+            maps[where] = self.mask.feasible_batch(requests)
+        self._maps = None
+        self.venv.step_async([(action, m) for action, m in zip(actions, maps)])
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs = obs
+        return obs, rewards, dones, infos
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        if method_name != "action_masks":
+            return self.venv.env_method(method_name, *method_args, indices=indices, **method_kwargs)
+        self._maps = self._all_maps()
+        masks = [marginal_action_mask(m) for m in self._maps]
+        chosen = range(self.num_envs) if indices is None else ([indices] if isinstance(indices, int) else indices)
+        return [masks[i] for i in chosen]
+
+    def _all_maps(self) -> np.ndarray:
+        """bool[K, N, O, L, W]: the mask for every env, slot and orientation (empty slots False)."""
+        n, orientations = self.scenario.buffer_size, self.scenario.orientations
+        out = np.zeros((self.num_envs, n, len(orientations), *self.scenario.grid_shape[:2]), dtype=bool)
+        requests, where = [], []
+        for i in range(self.num_envs):
+            state = self.decoder.state(self._obs["pallet"][i])
+            for slot, box in enumerate(self.decoder.buffer(self._obs["buffer"][i])):
+                if box is None:
+                    continue
+                for index, orientation in enumerate(orientations):
+                    requests.append((state, box, orientation))
+                    where.append((i, slot, index))
+        if requests:
+            result = self.mask.feasible_batch(requests)
+            for (i, slot, index), m in zip(where, result):
+                out[i, slot, index] = m
+        return out
+
+
+@dataclass(frozen=True)
+class UpdateMetrics:
+    """What one mask update did: records labelled, dataset size, validation scores, seconds spent."""
+
+    labelled: int
+    dataset: int
+    iou: float
+    precision: float
+    recall: float
+    label_s: float
+    train_s: float
+
+
+class OnlineMask:
+    """The learned mask of a training run: network, FIFO dataset, optimiser and labelling farm."""
+
+    def __init__(self, scenario: Scenario, config: OnlineMaskConfig = OnlineMaskConfig(), seed: int = 0) -> None:
+        self.scenario, self.config, self.seed = scenario, config, seed
+        self.encoding = Encoding.for_scenario(scenario)
+        self.model = new_model(self.encoding, seed=seed)
+        self.provider = LearnedMask(self.model, self.encoding)
+        self.dataset = MaskDataset(scenario, config.capacity)
+        self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=config.lr, weight_decay=1e-5)
+        self.updates = 0
+        self._farm: LabelFarm | None = None
+
+    def label(self, queries: Sequence[Query]) -> list[Record]:
+        """Physics labels for the queries, from the farm's worker processes."""
+        if not queries:
+            return []
+        if self._farm is None:
+            self._farm = LabelFarm(self.scenario, workers=self.config.label_workers)
+        records = [Record(i, q) for i, q in enumerate(queries)]
+        return [Record(r.index, r.query, item.label) for r, item in zip(records, self._farm.run(records))]
+
+    def update(self, queries: Sequence[Query]) -> UpdateMetrics:
+        """Label the rollout's queries, append them to the FIFO, train a few epochs, score on validation."""
+        started = time.perf_counter()
+        self.dataset.extend(self.label(queries))
+        labelled = time.perf_counter()
+        scores = {"iou": float("nan"), "precision": float("nan"), "recall": float("nan")}
+        if self.dataset.split("train") and self.dataset.split("val"):
+            config = TrainConfig(batch_size=self.config.batch_size, lr=self.config.lr,
+                                 max_batches=self.config.max_batches, patience=self.config.epochs,
+                                 seed=self.seed + self.updates)
+            with contextlib.redirect_stdout(io.StringIO()):  # train_mask writes a line per epoch
+                result = train_mask(self.model, self.dataset, self.config.epochs, config, self.encoding,
+                                    optimizer=self.optimizer, progress=False)
+            scores = {k: getattr(result.best, k) for k in scores}
+        self.model.eval()
+        self.updates += 1
+        return UpdateMetrics(len(queries), len(self.dataset), scores["iou"], scores["precision"], scores["recall"],
+                             labelled - started, time.perf_counter() - labelled)
+
+    def save(self, folder: str | Path) -> None:
+        """Network (the `learned` mask's checkpoint format), optimiser and dataset into `folder`."""
+        folder = Path(folder)
+        save_checkpoint(folder, self.model, self.encoding, extra={"updates": self.updates})
+        torch.save(self.optimizer.state_dict(), folder / OPTIMIZER_FILE)
+        if len(self.dataset):
+            self.dataset.save(folder / DATASET_FILE)
+
+    def load(self, folder: str | Path) -> None:
+        """Restore what `save` wrote (weights in place, so providers that hold the model see them)."""
+        folder = Path(folder)
+        model, _, meta = load_checkpoint(folder, self.scenario)
+        self.model.load_state_dict(model.state_dict())
+        self.model.eval()
+        self.updates = int(meta.get("updates", 0))
+        if (folder / OPTIMIZER_FILE).is_file():
+            self.optimizer.load_state_dict(torch.load(folder / OPTIMIZER_FILE, weights_only=True))
+        if (folder / DATASET_FILE).is_file():
+            self.dataset = MaskDataset.load(folder / DATASET_FILE, self.scenario, self.config.capacity)
+
+    def close(self) -> None:
+        if self._farm is not None:
+            self._farm.close()
+            self._farm = None

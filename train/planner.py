@@ -1,0 +1,113 @@
+"""The trained policy as a `Planner`: what `pallet eval --checkpoint`, `pallet demo`, the arm and the real cell call.
+
+`PolicyPlanner.load(path)` takes a run folder (it follows `latest.json`) or a checkpoint folder
+(such as `assets/checkpoints/paper/`). The planner carries out the whole trained method, so a
+caller that executes its placement directly (the robosuite task, the hardware cell) gets a cell the
+method would have used: the policy picks slot, orientation and cell (deterministically); random
+selection / placement runs replace the slot / cell as in training; the cell is then projected onto
+the run's mask (the learned network for `online`, else the named provider), nearest feasible cell
+first. When the mask allows no cell the policy's own cell is returned, and an env with the same
+mask ends the episode as infeasible, as in training. An empty slot chosen by the policy is
+replaced with the nearest filled one, since a real cell cannot pick nothing.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pallet_suite.envs.projection import nearest_feasible
+from pallet_suite.errors import CheckpointError, PalletError
+from pallet_suite.masks.base import MaskProvider
+from pallet_suite.masks.registry import make_mask
+from pallet_suite.planners.base import Placement, Planner, PlanningState
+from pallet_suite.scenario import Scenario
+from train.checkpoint import CONFIG_FILE, POLICY_FILE, latest_checkpoint, read_json
+from train.envs import marginal_action_mask
+from train.observation import ObservationCodec
+
+
+def eval_mask_name(mask: str) -> str:
+    """The env mask (`pallet eval --mask`) that matches a run's training mask."""
+    return "learned" if mask == "online" else mask
+
+
+class PolicyPlanner(Planner):
+    """A trained PPO / MaskablePPO policy plus its run's mask, selection and placement rules."""
+
+    name = "policy"
+
+    def __init__(self, model, scenario: Scenario, mask: MaskProvider, selection: str = "policy",
+                 placement: str = "policy", masking: str = "project", seed: int = 0) -> None:
+        self.model, self.scenario, self.mask = model, scenario, mask
+        self.selection, self.placement, self.masking = selection, placement, masking
+        self.codec = ObservationCodec(scenario)
+        self.reset(seed)
+
+    @classmethod
+    def load(cls, path: str | Path, scenario: Scenario | None = None, seed: int = 0) -> "PolicyPlanner":
+        """The planner in a run or checkpoint folder; CheckpointError if missing, corrupt or for another grid."""
+        from train.agent import load_agent
+        from train.run import RunConfig
+
+        folder = latest_checkpoint(path)
+        try:
+            config = RunConfig.from_dict(read_json(folder / CONFIG_FILE))
+        except (TypeError, KeyError, PalletError) as exc:
+            raise CheckpointError(f"{folder / CONFIG_FILE}: not a training config ({exc})") from None
+        trained = config.load_scenario()
+        if scenario is not None and scenario.grid_shape != trained.grid_shape:
+            raise CheckpointError(f"{path}: trained on a {'x'.join(map(str, trained.grid_shape))} grid "
+                                  f"('{trained.name}'), the scenario '{scenario.name}' has "
+                                  f"{'x'.join(map(str, scenario.grid_shape))}")
+        if scenario is not None and (scenario.buffer_size, scenario.orientations) != (
+                trained.buffer_size, trained.orientations):
+            raise CheckpointError(f"{path}: trained with buffer {trained.buffer_size} and orientations "
+                                  f"{list(trained.orientations)}, the scenario '{scenario.name}' differs")
+        scenario = scenario or trained
+        model = load_agent(folder / POLICY_FILE, config.masking)
+        mask = make_mask(eval_mask_name(config.mask), scenario, folder if config.mask == "online" else None,
+                         seed=seed)
+        planner = cls(model, scenario, mask, config.selection, config.placement, config.masking, seed)
+        planner.mask_name, planner.folder = eval_mask_name(config.mask), folder
+        return planner
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def feasible(self, state: PlanningState, slot: int, orientation: int) -> np.ndarray:
+        """bool[L, W]: the run's mask for the box in `slot`, within the pallet's geometry."""
+        box = state.buffer[slot]
+        space = state.pallet.feasible_space(state.pallet.extent(box, orientation))
+        return np.asarray(self.mask.feasible(state.pallet, box, orientation), dtype=bool) & space
+
+    def plan(self, state: PlanningState) -> Placement:
+        filled = [i for i, b in enumerate(state.buffer) if b is not None]
+        if not filled:
+            raise PalletError("the buffer is empty: nothing to place")
+        obs = self.codec.encode(state.pallet, state.buffer)
+        kwargs = {}
+        if self.masking == "logits":
+            kwargs["action_masks"] = self._action_masks(state, filled)
+        action, _ = self.model.predict(obs, deterministic=True, **kwargs)
+        slot, index, x, y = (int(a) for a in np.asarray(action).ravel())
+        if self.selection == "random":
+            slot = filled[int(self.rng.integers(len(filled)))]
+        elif slot not in filled:
+            slot = min(filled, key=lambda s: (abs(s - slot), s))
+        orientation = self.scenario.orientations[index]
+        feasible = self.feasible(state, slot, orientation)
+        if self.placement == "random":
+            cells = np.argwhere(feasible)
+            cell = tuple(int(c) for c in cells[self.rng.integers(len(cells))]) if len(cells) else None
+        else:
+            cell = nearest_feasible(feasible, (x, y), self.rng)
+        return Placement(slot, orientation, cell if cell is not None else (x, y))
+
+    def _action_masks(self, state: PlanningState, filled: list[int]) -> np.ndarray:
+        orientations = self.scenario.orientations
+        maps = np.zeros((len(state.buffer), len(orientations), *self.scenario.grid_shape[:2]), dtype=bool)
+        for slot in filled:
+            for index, orientation in enumerate(orientations):
+                maps[slot, index] = self.feasible(state, slot, orientation)
+        return marginal_action_mask(maps)

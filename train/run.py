@@ -1,0 +1,260 @@
+"""One training run: envs, agent, online mask, logs, progress bar, checkpoints and resume.
+
+`RunConfig` is everything that defines a run; it is written to DIR/config.json when the run starts
+and read back by `--resume` (only the step target may change). Progress shows utilisation,
+end-reason rates over the last 100 episodes, the mask's validation IoU and env steps/s (wall
+clock, labelling and mask training included). TensorBoard gets PPO's losses and the same
+metrics; `updates.csv` and `episodes.csv` hold them for `pallet plot`.
+
+A checkpoint is written after every `checkpoint_every` policy updates (after PPO has trained on the
+rollout, so a resumed run continues from exactly that policy, normaliser, mask, optimiser and
+dataset) and at the end. Resuming truncates the CSV logs to the checkpoint's timestep, so a kill
+between checkpoints costs only the steps since the last one, and no row is counted twice.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import VecNormalize
+from tqdm import tqdm
+
+from pallet_suite.errors import PalletError
+from pallet_suite.scenario import Scenario, parse_scenario
+from train.agent import MASKINGS, AgentConfig, build_agent, load_agent, normalize
+from train.checkpoint import (CONFIG_FILE, LATEST_FILE, NORMALIZER_FILE, POLICY_FILE, STATE_FILE, CsvLog,
+                              latest_checkpoint, read_json, save_checkpoint, write_json)
+from train.envs import EnvSpec, make_vec_env
+from train.online_mask import MaskVecEnv, OnlineMask, OnlineMaskConfig
+
+EPISODE_COLUMNS = ("timesteps", "episode", "reward", "length", "end_reason", "utilization", "placed")
+UPDATE_COLUMNS = ("timesteps", "update", "wall_s", "steps_per_s", "episodes", "utilization", "reward",
+                  "length", "infeasible_rate", "unstable_rate", "success_rate", "mask_iou", "mask_precision",
+                  "mask_recall", "dataset", "labelled", "label_s", "mask_train_s")
+END_REASONS = ("infeasible", "unstable", "success")
+WINDOW = 100
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A training run's settings (the scenario travels as its dict, so a run folder is self-contained)."""
+
+    scenario: dict
+    steps: int
+    seed: int = 0
+    mask: str = "online"
+    selection: str = "policy"
+    placement: str = "policy"
+    masking: str = "project"
+    envs: int = 2
+    record_probability: float = 0.1
+    checkpoint_every: int = 1
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    online: OnlineMaskConfig = field(default_factory=OnlineMaskConfig)
+
+    def __post_init__(self) -> None:
+        if self.steps < 1:
+            raise PalletError(f"--steps must be positive, got {self.steps}")
+        if self.masking not in MASKINGS:
+            raise PalletError(f"unknown masking '{self.masking}' (known: {', '.join(MASKINGS)})")
+        EnvSpec(self.load_scenario(), self.mask, self.selection, self.placement, self.record_probability)
+
+    def load_scenario(self) -> Scenario:
+        return parse_scenario(self.scenario, source="run config")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "RunConfig":
+        data = dict(data)
+        data["agent"] = AgentConfig(**data.get("agent", {}))
+        data["online"] = OnlineMaskConfig(**data.get("online", {}))
+        return cls(**data)
+
+
+class Progress(BaseCallback):
+    """Logs, progress bar, mask updates at rollout end and checkpoints after each policy update."""
+
+    def __init__(self, run: "TrainingRun", show: bool) -> None:
+        super().__init__()
+        self.run, self.show = run, show
+        self.recent: deque[dict] = deque(maxlen=WINDOW)
+        self.queries: list = []
+        self.bar: tqdm | None = None
+        self.last = {"mask_iou": float("nan")}
+        self.pending_checkpoint = False
+
+    def _on_training_start(self) -> None:
+        self.start_steps, self.start_time = self.num_timesteps, time.perf_counter()
+        self.update_time, self.update_steps = self.start_time, self.num_timesteps
+        self.bar = tqdm(total=self.run.config.steps, initial=self.num_timesteps, desc=f"train {self.run.name}",
+                        unit="step", disable=not self.show, dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            if "mask_query" in info:
+                self.queries.append(info["mask_query"])
+            episode = info.get("episode")
+            if episode is not None:
+                self.run.episode_count += 1
+                row = {"timesteps": self.num_timesteps, "episode": self.run.episode_count, "reward": episode["r"],
+                       "length": episode["l"], "end_reason": episode.get("end_reason") or "truncated",
+                       "utilization": episode.get("utilization"), "placed": episode.get("placed")}
+                self.recent.append(row)
+                self.run.episodes.append(row)
+        self.bar.update(self.num_timesteps - self.bar.n)
+        return True
+
+    def summary(self) -> dict:
+        """Rolling means and end-reason rates over the last WINDOW episodes."""
+        rows = list(self.recent)
+        if not rows:
+            return {key: float("nan") for key in ("utilization", "reward", "length", *[f"{r}_rate" for r in END_REASONS])}
+        out = {key: float(np.mean([float(r[key]) for r in rows])) for key in ("utilization", "reward", "length")}
+        out.update({f"{reason}_rate": float(np.mean([r["end_reason"] == reason for r in rows]))
+                    for reason in END_REASONS})
+        return out
+
+    def _on_rollout_end(self) -> None:
+        row = {"timesteps": self.num_timesteps, "update": self.run.update_count + 1, "episodes": len(self.recent)}
+        if self.run.online is not None:
+            metrics = self.run.online.update(self.queries)
+            self.queries = []
+            row.update(mask_iou=metrics.iou, mask_precision=metrics.precision, mask_recall=metrics.recall,
+                       dataset=metrics.dataset, labelled=metrics.labelled, label_s=metrics.label_s,
+                       mask_train_s=metrics.train_s)
+            self.last["mask_iou"] = metrics.iou
+        now = time.perf_counter()
+        row.update(self.summary(), wall_s=now - self.start_time,
+                   steps_per_s=(self.num_timesteps - self.update_steps) / max(now - self.update_time, 1e-9))
+        self.update_time, self.update_steps = now, self.num_timesteps
+        self.run.update_count += 1
+        self.run.updates.append(row)
+        for key, value in row.items():
+            if key not in ("timesteps", "update") and isinstance(value, float) and math.isfinite(value):
+                self.logger.record(f"pallet/{key}", value)
+        self.bar.set_postfix(util=f"{row['utilization']:.2f}", inf=f"{row['infeasible_rate']:.2f}",
+                             uns=f"{row['unstable_rate']:.2f}", suc=f"{row['success_rate']:.2f}",
+                             iou=f"{self.last['mask_iou']:.3f}", sps=f"{row['steps_per_s']:.1f}")
+        self.pending_checkpoint = self.run.update_count % self.run.config.checkpoint_every == 0
+
+    def _on_rollout_start(self) -> None:
+        if self.pending_checkpoint:  # PPO has just trained on the last rollout
+            self.run.checkpoint()
+            self.pending_checkpoint = False
+
+    def _on_training_end(self) -> None:
+        self.bar.close()
+
+
+class TrainingRun:
+    """A run folder, live: build or resume with `open`, then `train`."""
+
+    def __init__(self, out: str | Path, config: RunConfig) -> None:
+        self.out, self.config = Path(out), config
+        self.name = self.out.name
+        self.scenario = config.load_scenario()
+        self.episode_count = self.update_count = 0
+        self.online: OnlineMask | None = None
+
+    @classmethod
+    def open(cls, out: str | Path, config: RunConfig | None, resume: bool, steps: int | None = None) -> "TrainingRun":
+        """A new run in an empty/new folder, or (resume) the run found there with an optional new step target."""
+        out = Path(out)
+        if resume:
+            if not (out / CONFIG_FILE).is_file():
+                raise PalletError(f"nothing to resume in {out} (no {CONFIG_FILE})")
+            saved = RunConfig.from_dict(read_json(out / CONFIG_FILE))
+            config = replace(saved, steps=steps or saved.steps)
+        elif (out / LATEST_FILE).exists() or (out / CONFIG_FILE).exists():
+            raise PalletError(f"{out} already holds a training run; pass --resume to continue it")
+        if config is None:
+            raise PalletError("a new run needs its settings")
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / CONFIG_FILE, config.to_dict())
+        return cls(out, config)
+
+    # ---- building ----------------------------------------------------------------------------
+    def _build(self):
+        config = self.config
+        spec = EnvSpec(self.scenario, config.mask, config.selection, config.placement, config.record_probability)
+        venv = make_vec_env(spec, config.envs, config.seed)
+        if config.mask == "online":
+            self.online = OnlineMask(self.scenario, config.online, config.seed)
+            venv = MaskVecEnv(venv, self.online.provider, self.scenario, config.selection, config.seed)
+        resumed = (self.out / LATEST_FILE).is_file()
+        if resumed:
+            folder = latest_checkpoint(self.out)
+            venv = VecNormalize.load(str(folder / NORMALIZER_FILE), venv)
+            model = load_agent(folder / POLICY_FILE, config.masking, venv)
+            state = read_json(folder / STATE_FILE)
+            self.episode_count, self.update_count = int(state["episodes"]), int(state["updates"])
+            if self.online is not None:
+                self.online.load(folder)
+            for name in ("episodes.csv", "updates.csv"):
+                CsvLog.truncate(self.out / name, model.num_timesteps)
+        else:
+            venv = normalize(venv, config.agent)
+            model = build_agent(venv, config.agent, config.masking, config.seed)
+        model.set_logger(configure(str(self.out / "tb"), ["tensorboard"]))
+        return venv, model
+
+    # ---- checkpoints -------------------------------------------------------------------------
+    def checkpoint(self) -> Path:
+        """Policy, normaliser, mask (weights, optimiser, dataset) and counters, atomically."""
+
+        def fill(folder: Path) -> None:
+            self.model.save(str(folder / POLICY_FILE))
+            self.venv.save(str(folder / NORMALIZER_FILE))
+            write_json(folder / CONFIG_FILE, self.config.to_dict())
+            write_json(folder / STATE_FILE, {"timesteps": int(self.model.num_timesteps),
+                                             "episodes": self.episode_count, "updates": self.update_count})
+            if self.online is not None:
+                self.online.save(folder)
+
+        folder = save_checkpoint(self.out, int(self.model.num_timesteps), fill)
+        if self.online is not None:
+            from pallet_suite.masks.learned import save_checkpoint as save_mask
+
+            save_mask(self.out, self.online.model, self.online.encoding)
+        return folder
+
+    # ---- training ----------------------------------------------------------------------------
+    def train(self, progress: bool = True) -> dict:
+        """Train up to `config.steps` env steps; returns the last update's metrics."""
+        self.venv, self.model = self._build()
+        episodes = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS)
+        updates = CsvLog(self.out / "updates.csv", UPDATE_COLUMNS)
+        self.episodes, self.updates = _Sink(episodes), _Sink(updates)
+        try:
+            remaining = self.config.steps - self.model.num_timesteps
+            if remaining > 0:
+                callback = Progress(self, progress)
+                self.model.learn(total_timesteps=remaining, reset_num_timesteps=False, callback=callback,
+                                 progress_bar=False)
+                self.checkpoint()
+        finally:
+            episodes.close()
+            updates.close()
+            if self.online is not None:
+                self.online.close()
+            self.venv.close()
+        return self.updates.last or {}
+
+
+class _Sink:
+    """Appends rows to a CsvLog and remembers the last one."""
+
+    def __init__(self, log: CsvLog) -> None:
+        self.log, self.last = log, None
+
+    def append(self, row: dict) -> None:
+        self.log.append(row)
+        self.last = row
