@@ -97,14 +97,19 @@ class PalletState:
         return PlacedBox(box, orientation, (x, y, z), extent)
 
     def add(self, placed: PlacedBox, pose: np.ndarray | None = None) -> None:
-        """Put a candidate on the pallet with its settled physics pose (zeros if not simulated)."""
+        """Put a candidate on the pallet with its settled physics pose (its nominal pose if not simulated)."""
         x, y, z = placed.cell
         region = (slice(x, x + placed.extent[0]), slice(y, y + placed.extent[1]), slice(z, z + placed.extent[2]))
         self.voxels[0][region] = placed.box.density
         self.voxels[1][region] = placed.box.rigidity
         self.heightmap[x:x + placed.extent[0], y:y + placed.extent[1]] = placed.top
         self.placed.append(placed)
-        row = np.zeros(POSE_WIDTH) if pose is None else np.asarray(pose, dtype=np.float64)
+        if pose is None:  # not simulated: resting centred on its cell, upright, uncrushed
+            metres = self.scenario.metres_per_unit * self.scenario.resolution
+            row = np.zeros(POSE_WIDTH)
+            row[:4] = [(x + placed.extent[0] / 2) * metres, (y + placed.extent[1] / 2) * metres, z * metres, 1.0]
+        else:
+            row = np.asarray(pose, dtype=np.float64)
         self.poses = np.vstack([self.poses, row[None, :]])
 
     def place(self, box: Box, orientation: int, x: int, y: int) -> PlacedBox:

@@ -24,21 +24,24 @@ PILE_SIZES = (0, 10, 20, 30, 40)
 def random_stable_piles(scenario: Scenario, sizes: tuple[int, ...], seed: int) -> dict[int, PalletState]:
     """Snapshots of one seeded random stable play at each pile size it reaches.
 
-    Boxes arrive in a seeded random order and stand on their smallest face in a random column of
-    a grid of those faces; a hard box only goes on hard boxes, and every placement must pass the
-    oracle (with placement noise). Pure random play stalls near 25 boxes, long before 40.
+    Boxes arrive in a seeded random order and lie in the lowest column
+    (random among equals) of a grid of square columns as wide as the boxes' middle side; a hard box only goes on hard boxes, and every
+    placement must pass the oracle (with placement noise). Pure random play stalls near 25 boxes,
+    long before 40.
     """
     rng = np.random.default_rng(seed)
     oracle = StabilityOracle(scenario)
     state = PalletState(scenario)
     order = [scenario.boxes[i] for i in rng.permutation(len(scenario.boxes))]
     piles = {0: state.copy()} if 0 in sizes else {}
+    side = min(sorted(state.extent(b, 0))[1] for b in scenario.box_types)  # column width, cells
+    columns = [(x, y) for x in range(0, state.shape[0] - side + 1, side) for y in range(0, state.shape[1] - side + 1, side)]
     for box in order:
-        orientation = min(scenario.orientations, key=lambda o: box.oriented_size(o)[0] * box.oriented_size(o)[1])
+        fitting = [o for o in scenario.orientations if max(state.extent(box, o)[:2]) <= side] or list(scenario.orientations)
+        orientation = max(fitting, key=lambda o: (state.extent(box, o)[0] * state.extent(box, o)[1], -state.extent(box, o)[2]))
         lx, ly, _ = state.extent(box, orientation)
-        columns = [(x, y) for x in range(0, state.shape[0] - lx + 1, lx) for y in range(0, state.shape[1] - ly + 1, ly)]
-        for index in rng.permutation(len(columns)):
-            x, y = columns[index]
+        shuffled = [columns[i] for i in rng.permutation(len(columns))]
+        for x, y in sorted(shuffled, key=lambda c: state.drop_z(c[0], c[1], (lx, ly, 0))):
             if not state.fits(box, orientation, x, y):
                 continue
             candidate = state.candidate(box, orientation, x, y)
@@ -76,7 +79,10 @@ def _check_ms(oracle: StabilityOracle, state: PalletState, rng: np.random.Genera
 def run(repeats: int | None = None, seed: int = 0) -> tuple[dict, dict]:
     repeats = repeats or 30
     scenario = load_scenario(preset="paper")
-    piles = random_stable_piles(scenario, PILE_SIZES, seed)
+    for pile_seed in range(seed, seed + 20):  # some arrival orders strand the last boxes
+        piles = random_stable_piles(scenario, PILE_SIZES, pile_seed)
+        if max(PILE_SIZES) in piles:
+            break
     variants = {"": StabilityOracle(scenario),
                 "_simulate_all": StabilityOracle(scenario, simulate_all=True),
                 "_no_early_exit": StabilityOracle(scenario, SettleConfig(early_exit=False)),
@@ -89,7 +95,7 @@ def run(repeats: int | None = None, seed: int = 0) -> tuple[dict, dict]:
             key = f"check_ms_median_{size}_boxes{suffix}"
             metrics[key] = (round(_check_ms(oracle, piles[size], np.random.default_rng(seed + size), repeats), 3)
                             if size in piles else None)
-    config = {"preset": "paper", "repeats": repeats, "seed": seed, "cores": 1,
-              "largest_pile_reached": max(piles), "timestep": oracle.settle.max_time and 0.002,
-              "note": "sizes random stable play did not reach report null"}
+    config = {"preset": "paper", "repeats": repeats, "seed": seed, "pile_seed": pile_seed, "cores": 1,
+              "largest_pile_reached": max(piles),
+              "variants": "_simulate_all: every box free; _no_early_exit: full 1 s settle; _naive: both"}
     return metrics, config
