@@ -351,8 +351,14 @@ class Palletize(ManipulationEnv):
         return float(self.pallet.utilization)
 
     def _check_success(self) -> bool:
-        """Every box of the episode is on the pallet and nothing is held."""
-        return self.held is None and len(self.pallet.placed) == len(self.boxes)
+        """Every box of the episode stands on the pallet (read from the simulation) and nothing is held."""
+        if self.held is not None:
+            return False
+        data = self.sim.data._data
+        pos = np.array([data.qpos[a:a + 3] for a in self.box_qpos_adr]) - self.pallet_origin
+        inside = (pos[:, 0] > 0) & (pos[:, 0] < self.pallet_size_m[0]) & (pos[:, 1] > 0) & \
+            (pos[:, 1] < self.pallet_size_m[1]) & (pos[:, 2] > -0.01)
+        return bool(inside.all())
 
     def _setup_observables(self) -> OrderedDict:
         observables = super()._setup_observables()
