@@ -7,6 +7,7 @@ and stop transmitting them.
 """
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
@@ -20,10 +21,30 @@ LOG_SUFFIXES = (".asc", ".blf")
 NOTIFIER_CYCLE_S = 0.05
 
 
+class FrameLog(can.Listener):
+    """A python-can log writer fed from two threads (receive and send), one frame at a time."""
+
+    def __init__(self, path: str) -> None:
+        self.writer = can.Logger(path)
+        self._lock = threading.Lock()
+        self._open = True
+
+    def on_message_received(self, msg: can.Message) -> None:
+        with self._lock:
+            if self._open:
+                self.writer.on_message_received(msg)
+
+    def stop(self) -> None:
+        with self._lock:
+            if self._open:
+                self._open = False
+                self.writer.stop()
+
+
 class LoggedNetwork(canopen.Network):
     """A canopen Network that also hands each frame it sends to `frame_logger`."""
 
-    frame_logger: can.Listener | None = None
+    frame_logger: FrameLog | None = None
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
         super().send_message(can_id, data, remote)
@@ -40,11 +61,11 @@ class CanLink:
         self.interface, self.channel = interface, channel
         self.network = LoggedNetwork()
         self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE_S
-        self.logger: can.Listener | None = None
+        self.logger: FrameLog | None = None
         if log_path is not None:
             if Path(log_path).suffix.lower() not in LOG_SUFFIXES:
                 raise BusError(f"CAN log must be .asc or .blf, got {log_path}")
-            self.logger = can.Logger(log_path)
+            self.logger = FrameLog(log_path)
             self.network.listeners.append(self.logger)
             self.network.frame_logger = self.logger
         options = {"bitrate": bitrate} if bitrate and interface != "virtual" else {}

@@ -1,0 +1,102 @@
+"""The dry-run cell end to end (real preset: 9 boxes, synthetic camera, simulated CAN) and each injected fault.
+
+Tolerance (stated in assets/calibration/cell.yaml): the simulated tool at every place is within
+2 mm and 0.5 deg of the planned place pose (measured: under 0.1 mm, under 0.001 deg).
+"""
+from __future__ import annotations
+
+import re
+
+import can
+import pytest
+from click.testing import CliRunner
+
+from hardware.deploy import run_hardware_deploy
+from hardware.sim.faults import FaultPlan
+from pallet_suite.cli import main
+from tests.hardware.buslog import split_at_quick_stop
+
+
+def test_dry_run_places_all_nine_boxes_within_tolerance(real, first_fit, fast_calibration, registry, channel,
+                                                         tmp_path):
+    log = tmp_path / "cell.blf"
+    report = run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="virtual", can_channel=channel,
+                                 dry_run=True, can_log=str(log), seed=0, progress=False,
+                                 calibration=fast_calibration, registry=registry)
+    summary, placements = report["summary"], report["placements"]
+    assert summary["status"] == "completed"
+    assert summary["boxes_placed"] == summary["boxes_total"] == 9
+    assert sorted(p["tag"] for p in placements) == list(range(9))
+    assert summary["all_within_tolerance"]
+    assert summary["max_position_error_mm"] <= summary["tolerance_mm"] == 2.0
+    assert summary["max_yaw_error_deg"] <= summary["tolerance_deg"] == 0.5
+    assert summary["utilization"] == pytest.approx(real.max_reachable_utilization)
+    for p in placements:
+        assert p["placed"] and p["within_tolerance"]
+        assert len(p["planned"]) == 3 and len(p["achieved"]) == 3
+    frames = list(can.LogReader(str(log)))
+    sent = [m for m in frames if not m.is_rx]
+    # Each box: 6 moves x 6 drives x 2 RPDO1 frames (set-point edge, then its release), plus the suction valve.
+    assert sum(0x200 < m.arbitration_id < 0x280 for m in sent) >= 9 * 6 * 6 * 2
+    assert sum(m.arbitration_id == 0x200 + fast_calibration.can.gripper_node_id for m in sent) >= 9 * 2
+    assert any(m.arbitration_id == 0x181 for m in frames if m.is_rx)  # TPDO1 feedback was logged too
+
+
+@pytest.mark.parametrize("kind,reason", [
+    ("drive_fault", r"drive fault: EMCY 0x2310 \(continuous over-current\)"),
+    ("heartbeat_loss", r"heartbeat lost"),
+    ("stalled_feedback", r"feedback stalled"),
+    ("position_limit", r"position limit active"),
+])
+def test_each_fault_ends_in_a_safe_stop_with_nothing_sent_after(kind, reason, real, first_fit, fast_calibration,
+                                                                 registry, channel, tmp_path):
+    log = tmp_path / "fault.asc"
+    fault = FaultPlan(kind, joint=0, box=0, waypoint="above_place")
+    report = run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="virtual", can_channel=channel,
+                                 dry_run=True, can_log=str(log), seed=0, progress=False,
+                                 calibration=fast_calibration, registry=registry, fault=fault)
+    summary = report["summary"]
+    assert summary["status"] == "safe_stop"
+    assert summary["stop_joint"] == "shoulder_pan_joint"
+    assert summary["stop_reason"] is not None
+
+    assert re.search(reason, summary["stop_reason"])
+    assert summary["boxes_placed"] == 0
+    before, burst, after = split_at_quick_stop(log)
+    assert before, "the run sent commands before the fault"
+    assert len(burst) == 6, "every drive got a quick stop"
+    assert after == [], f"frames sent after the quick stop: {after}"
+
+
+def test_synthetic_camera_needs_dry_run(real, first_fit, fast_calibration):
+    from hardware.errors import HardwareError
+
+    with pytest.raises(HardwareError, match="--dry-run only"):
+        run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="socketcan", can_channel="can0",
+                            dry_run=False, can_log=None, seed=0, progress=False, calibration=fast_calibration)
+
+
+def test_cli_bad_inputs_exit_2(tmp_path):
+    runner = CliRunner()
+    result = runner.invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
+                                  "--camera", "synthetic", "--can-interface", "virtual"])
+    assert result.exit_code == 2 and "add --dry-run" in result.output
+    result = runner.invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
+                                  "--camera", str(tmp_path / "none.mp4"), "--dry-run"])
+    assert result.exit_code == 2 and "cannot open video source" in result.output
+    result = runner.invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
+                                  "--camera", "synthetic", "--dry-run", "--can-log", str(tmp_path / "x.txt")])
+    assert result.exit_code == 2 and "must be .asc or .blf" in result.output
+
+
+@pytest.mark.slow
+def test_cli_dry_run_with_a_registry_planner(tmp_path):
+    import json
+
+    log = tmp_path / "cli.asc"
+    result = CliRunner().invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
+                                       "--camera", "synthetic", "--dry-run", "--can-log", str(log), "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.output)["summary"]
+    assert summary["boxes_placed"] >= 1 and summary["all_within_tolerance"]
+    assert log.stat().st_size > 0
