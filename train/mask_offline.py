@@ -57,3 +57,43 @@ def generate(scenario: Scenario, out: str | Path, count: int, seed: int = 0, wor
                 bar.update()
         bar.close()
     return len(todo)
+
+
+def size_curve(source: str | Path, sizes: list[int], out: str | Path, epochs: int = 30,
+               config: "TrainConfig | None" = None, widths: tuple[int, ...] | None = None) -> list[dict]:
+    """Train one model per dataset size (the first N labelled records) and score each on one common
+    validation set (the validation split of all records); writes size_curve.{json,png} and one run
+    folder per size under `out`."""
+    import json
+
+    from pallet_suite.labelling.dataset import read_records
+    from pallet_suite.masks.learned import Encoding, new_model
+    from train.mask_dataset import MaskDataset
+    from train.mask_plots import plot_curves, plot_size_curve, write_history
+    from train.mask_training import TrainConfig, evaluate, train_mask
+
+    config = config or TrainConfig()
+    out = Path(out)
+    scenario, records = read_records(source)
+    records = [r for r in records if r.label is not None]
+    everything = MaskDataset(scenario, capacity=len(records))
+    everything.extend(records)
+    common_val = everything.split("val")
+    encoding = Encoding.for_scenario(scenario)
+    rows = []
+    for size in sizes:
+        dataset = MaskDataset(scenario, capacity=max(size, 5))
+        dataset.extend(records[:size])
+        model = new_model(encoding, widths, seed=config.seed)
+        run = out / f"n{size}"
+        result = train_mask(model, dataset, epochs, config, encoding, checkpoint=run)
+        write_history(result.history, run / "metrics.csv")
+        plot_curves(result.history, run / "curves.png", f"{scenario.name}: {size} records")
+        scores = evaluate(model, encoding, common_val, config.eval_batch_size)
+        rows.append({"records": size, "train": len(dataset.split("train")), "own_val_iou": result.best.iou,
+                     "common_val_records": len(common_val), **{f"common_{k}": v for k, v in scores.items()},
+                     "epochs": len(result.history), "dice_weight": config.dice_weight})
+        (out / "size_curve.json").write_text(json.dumps(rows, indent=2))
+    plot_size_curve([r["records"] for r in rows], [r["common_iou"] for r in rows], out / "size_curve.png",
+                    f"{scenario.name}: validation IoU vs labelled records")
+    return rows

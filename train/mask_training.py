@@ -43,6 +43,7 @@ class TrainConfig:
     patience: int = 4
     min_delta: float = 1e-3
     max_batches: int | None = None  # per epoch; None = one pass over the training split
+    augment: bool = True            # random mirror / transpose of each training sample
     eval_batch_size: int = 64
     seed: int = 0
 
@@ -91,6 +92,52 @@ def _batch(encoding: Encoding, records: Sequence[Record]) -> tuple[torch.Tensor,
     inputs, fits = encoding.encode_batch([(r.query.state, r.query.box, r.query.orientation) for r in records])
     target = torch.from_numpy(np.stack([r.label for r in records]).astype(np.float32))
     return inputs, target, torch.from_numpy(fits)
+
+
+def _mirror_corners(grid: torch.Tensor, dim: int, extent: int) -> torch.Tensor:
+    """Mirror a corner-indexed map along `dim`: corner c of a box `extent` long goes to n - extent - c."""
+    valid = grid.shape[dim] - extent + 1
+    out = torch.zeros_like(grid)
+    if valid > 0:
+        out.narrow(dim, 0, valid).copy_(grid.narrow(dim, 0, valid).flip(dim))
+    return out
+
+
+def symmetry(x: torch.Tensor, target: torch.Tensor, fits: torch.Tensor, mirror: tuple[bool, bool],
+             transpose: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One encoded sample (C, L, W, H) with its label and fit map (L, W) under a pallet symmetry.
+
+    Pallet channels mirror voxel by voxel; the landing column, the label and the fit map are
+    indexed by the box's minimum corner, so they mirror within the corners the box can take.
+    Transposing (square grids only) also swaps the footprint's two size channels.
+    """
+    length, width = x.shape[1:3]
+    extent = (round(float(x[3, 0, 0, 0]) * length), round(float(x[4, 0, 0, 0]) * width))
+    for axis in (0, 1):
+        if mirror[axis]:
+            x = torch.cat([x[:2].flip(axis + 1), _mirror_corners(x[2:3], axis + 1, extent[axis]), x[3:]])
+            target = _mirror_corners(target, axis, extent[axis])
+            fits = _mirror_corners(fits, axis, extent[axis])
+    if transpose:
+        if length != width:
+            raise PalletError("only a square pallet can be transposed")
+        x = x.transpose(1, 2)[[0, 1, 2, 4, 3, 5, 6, 7]]
+        target, fits = target.T, fits.T
+    return x, target, fits
+
+
+def augment(inputs: torch.Tensor, target: torch.Tensor, fits: torch.Tensor,
+            rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Each sample under a random symmetry of the pallet (mirror x, mirror y, transpose if square).
+
+    Physics is mirror-symmetric and so is the placement noise, so a mirrored pile has the mirrored
+    label: eight samples for the price of one labelled map.
+    """
+    square = inputs.shape[2] == inputs.shape[3]
+    out = [symmetry(inputs[i], target[i], fits[i], (rng.random() < 0.5, rng.random() < 0.5),
+                    square and rng.random() < 0.5) for i in range(len(inputs))]
+    return (torch.stack([o[0] for o in out]), torch.stack([o[1] for o in out]),
+            torch.stack([o[2] for o in out]))
 
 
 def evaluate(model: MaskUNet, encoding: Encoding, records: Sequence[Record], batch_size: int = 64,
@@ -145,6 +192,8 @@ def train_mask(model: MaskUNet, dataset: MaskDataset, epochs: int, config: Train
         for step in range(steps):
             idx = order[step * config.batch_size:(step + 1) * config.batch_size]
             inputs, target, fits = _batch(encoding, [train[i] for i in idx])
+            if config.augment:
+                inputs, target, fits = augment(inputs, target, fits, rng)
             loss = mask_loss(model(inputs), target, fits, config.dice_weight)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

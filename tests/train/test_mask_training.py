@@ -97,3 +97,36 @@ def test_mask_train_command_writes_the_run_folder(quick, tmp_path):
     assert make_learned_mask(quick, checkpoint=out).model.config.widths == (4, 8)
     bad = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(out), "--widths", "a"])
     assert bad.exit_code == 2 and "widths" in bad.output
+
+
+@pytest.mark.parametrize("mirror,transpose", [((True, False), False), ((False, True), False), ((True, True), True),
+                                              ((False, False), True)])
+def test_symmetry_matches_encoding_the_mirrored_pile(quick, mirror, transpose):
+    """Augmenting an encoded pile gives exactly the encoding (and label) of the mirrored pile."""
+    from pallet_suite.boxes import Box
+
+    from train.mask_training import symmetry
+
+    length, width, _ = quick.grid_shape
+    piles = [PalletState(quick), PalletState(quick)]
+    hard, soft, query = Box((6, 4, 4), 5000, 3), Box((6, 6, 2), 500, 0.5), Box((6, 4, 2), 500, 0.5)
+    for box, orientation, (x, y) in ((hard, 0, (0, 1)), (soft, 0, (3, 5)), (hard, 1, (7, 0))):
+        piles[0].place(box, orientation, x, y)
+        ex, ey, _ = piles[0].extent(box, orientation)
+        if mirror[0]:
+            x = length - ex - x
+        if mirror[1]:
+            y = width - ey - y
+        if transpose:
+            x, y, orientation = y, x, orientation ^ 1
+        piles[1].place(box, orientation, x, y)
+    encoding, rule = Encoding.for_scenario(quick), HeuristicMask()
+    o = 0
+    x0, f0 = encoding.encode(piles[0], query, o)
+    x1, f1 = encoding.encode(piles[1], query, o ^ 1 if transpose else o)
+    label0 = rule.feasible(piles[0], query, o)
+    label1 = rule.feasible(piles[1], query, o ^ 1 if transpose else o)
+    x, t, f = symmetry(torch.from_numpy(x0), torch.from_numpy(label0.astype(np.float32)), torch.from_numpy(f0),
+                       mirror, transpose)
+    assert torch.equal(x, torch.from_numpy(x1))
+    assert np.array_equal(t.numpy().astype(bool), label1) and np.array_equal(f.numpy(), f1)
