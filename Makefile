@@ -11,7 +11,7 @@ $(STAMP): setup.cfg pyproject.toml
 	$(BIN)/python -m pip install -q --upgrade pip
 	# The pinned CPU torch first: otherwise a bare requirement pulls a multi-GB CUDA build.
 	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e ".[robosuite,hardware,dev]"
+	$(BIN)/python -m pip install -q -e ".[robosuite,hardware,ray,dev]"
 	touch $(STAMP)
 
 install: $(STAMP)
