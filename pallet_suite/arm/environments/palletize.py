@@ -280,13 +280,12 @@ class Palletize(ManipulationEnv):
         return self._action_dim + 1
 
     def _pre_action(self, action, policy_step=False) -> None:
-        action = np.asarray(action, dtype=float)
-        if len(action) != self.action_dim:
-            raise PalletError(f"Palletize expects {self.action_dim} action entries (arm + grip), got {len(action)}")
-        cutoff = 0
-        for robot in self.robots:
-            robot.control(action[cutoff:cutoff + robot.action_dim], policy_step=policy_step)
-            cutoff += robot.action_dim
+        """Arm part to the robot's controller; grip bit to the vacuum (once per control step)."""
+        if policy_step:
+            action = np.asarray(action, dtype=float)
+            if len(action) != self.action_dim:
+                raise PalletError(f"Palletize expects {self.action_dim} action entries (arm + grip), got {len(action)}")
+        self.robots[0].control(action[:-1], policy_step=policy_step)
         if policy_step:
             self._update_vacuum(action[-1] > 0)
         self._compensate_payload()

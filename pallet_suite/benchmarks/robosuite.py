@@ -1,0 +1,54 @@
+"""`pallet bench robosuite`: arm env speed and seconds per arm placement (one core, warm JIT).
+
+`arm_env_steps_per_s`: Palletize `env.step` calls per second holding still (UR5e, OSC pose,
+20 Hz control, 25 physics substeps each), after robosuite's numba warm-up.
+`s_per_placement_median`: wall seconds for the executor to carry one box from the buffer table to
+the pallet floor (approach, grasp, lift, rotate, move, lower, release, retreat, settle).
+"""
+from __future__ import annotations
+
+import statistics
+import time
+
+
+def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
+    import numpy as np
+    import torch
+
+    from pallet_suite.arm.deploy import make_env
+    from pallet_suite.arm.executor import ArmExecutor
+    from pallet_suite.planners.base import Placement
+    from pallet_suite.scenario import load_scenario
+
+    torch.set_num_threads(1)
+    repeats = repeats or 3
+    scenario = load_scenario(preset="real")
+    env = make_env(scenario, "UR5e", seed)
+    env.reset()
+    hold = np.zeros(env.action_dim)
+    hold[-1] = -1.0
+    for _ in range(400):  # numba JIT warm-up
+        env.step(hold)
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(200):
+            env.step(hold)
+        rates.append(200 / (time.perf_counter() - start))
+    executor = ArmExecutor(env)
+    cells = [(0, 0), (12, 0), (0, 12), (12, 12)]
+    seconds = []
+    for k in range(repeats):
+        if k % len(cells) == 0:
+            env.reset()
+        start = time.perf_counter()
+        result = executor.execute(Placement(0, 0, cells[k % len(cells)]))
+        seconds.append(time.perf_counter() - start)
+        if not result.ok:
+            raise RuntimeError(f"bench placement failed: {result.as_dict()}")
+        env.commit_placement(result.placed, result.body)
+    env.close()
+    metrics = {"arm_env_steps_per_s": statistics.median(rates), "s_per_placement_median": statistics.median(seconds)}
+    config = {"robot": "UR5e", "preset": "real", "control_freq": 20, "repeats": repeats, "threads": 1,
+              "placement": "buffer table to pallet floor"}
+    return metrics, config
