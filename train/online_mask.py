@@ -12,13 +12,14 @@ one batched pass. The cost is a 25 x 25 bool map per env per step through the pi
 `OnlineMask` owns the network, the FIFO dataset, the optimiser and the labelling farm. `update`
 takes the queries the envs recorded during the rollout (the paper's recording policy, applied in
 `train.envs.TrainEnv`), labels them with the physics farm, appends them to the dataset, trains a
-few epochs and returns the validation scores. The network starts random and no heuristic is
+few epochs (at least `min_batches` gradient steps) and returns the validation scores. The network starts random and no heuristic is
 involved anywhere.
 """
 from __future__ import annotations
 
 import contextlib
 import io
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,6 +53,14 @@ class OnlineMaskConfig:
     lr: float = 3e-3
     label_workers: int = 2
     capacity: int = DEFAULT_CAPACITY
+    min_batches: int = 24
+
+    def epochs_for(self, train_records: int) -> int:
+        """Epochs for this update: `epochs`, more while the dataset is small, so that every update takes
+        at least `min_batches` gradient steps (a random mask that allows nothing must be corrected fast,
+        or every early episode ends infeasible on its first box and few states get recorded)."""
+        per_epoch = min(self.max_batches, math.ceil(train_records / self.batch_size))
+        return max(self.epochs, math.ceil(self.min_batches / max(per_epoch, 1)))
 
 
 class MaskVecEnv(VecEnvWrapper):
@@ -175,11 +184,11 @@ class OnlineMask:
         labelled = time.perf_counter()
         scores = {"iou": float("nan"), "precision": float("nan"), "recall": float("nan")}
         if self.dataset.split("train") and self.dataset.split("val"):
+            epochs = self.config.epochs_for(len(self.dataset.split("train")))
             config = TrainConfig(batch_size=self.config.batch_size, lr=self.config.lr,
-                                 max_batches=self.config.max_batches, patience=self.config.epochs,
-                                 seed=self.seed + self.updates)
+                                 max_batches=self.config.max_batches, patience=epochs, seed=self.seed + self.updates)
             with contextlib.redirect_stdout(io.StringIO()):  # train_mask writes a line per epoch
-                result = train_mask(self.model, self.dataset, self.config.epochs, config, self.encoding,
+                result = train_mask(self.model, self.dataset, epochs, config, self.encoding,
                                     optimizer=self.optimizer, progress=False)
             scores = {k: getattr(result.best, k) for k in scores}
         self.model.eval()

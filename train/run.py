@@ -201,6 +201,8 @@ class TrainingRun:
             for name in ("episodes.csv", "updates.csv"):
                 CsvLog.truncate(self.out / name, model.num_timesteps)
         else:
+            for name in ("episodes.csv", "updates.csv"):  # rows of a run killed before its first checkpoint
+                CsvLog.truncate(self.out / name, 0)
             venv = normalize(venv, config.agent)
             model = build_agent(venv, config.agent, config.masking, config.seed)
         model.set_logger(configure(str(self.out / "tb"), ["tensorboard"]))
@@ -233,6 +235,7 @@ class TrainingRun:
         episodes = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS)
         updates = CsvLog(self.out / "updates.csv", UPDATE_COLUMNS)
         self.episodes, self.updates = _Sink(episodes), _Sink(updates)
+        self.update_rows = self.updates.rows
         try:
             remaining = self.config.steps - self.model.num_timesteps
             if remaining > 0:
@@ -246,15 +249,15 @@ class TrainingRun:
             if self.online is not None:
                 self.online.close()
             self.venv.close()
-        return self.updates.last or {}
+        return self.updates.rows[-1] if self.updates.rows else {}
 
 
 class _Sink:
-    """Appends rows to a CsvLog and remembers the last one."""
+    """Appends rows to a CsvLog and keeps this session's rows."""
 
     def __init__(self, log: CsvLog) -> None:
-        self.log, self.last = log, None
+        self.log, self.rows = log, []
 
     def append(self, row: dict) -> None:
         self.log.append(row)
-        self.last = row
+        self.rows.append(row)

@@ -1,0 +1,75 @@
+"""`pallet train` / `pallet plot`: a tiny online-mask run on quick, resume after a kill, the figure."""
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from pallet_suite.cli import main
+
+TINY = ["--preset", "quick", "--envs", "1", "--n-steps", "32", "--label-workers", "1", "--mask-epochs", "1"]
+
+
+def _rows(path: Path) -> list[dict]:
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_resume_after_kill_loses_nothing_and_plot_draws(tmp_path):
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "pallet_suite.cli", "train", *TINY, "--steps", "640", "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "latest.json").exists() or json.loads((out / "latest.json").read_text())["timesteps"] < 64:
+            assert process.poll() is None and time.monotonic() < deadline
+            time.sleep(0.2)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    killed_at = json.loads((out / "latest.json").read_text())["timesteps"]
+    assert killed_at < 640
+
+    result = CliRunner().invoke(main, ["train", "--out", str(out), "--resume", "--steps", str(killed_at + 64),
+                                       "--json", *TINY[:2]])
+    assert result.exit_code == 0, result.output
+    latest = json.loads((out / "latest.json").read_text())
+    assert latest["timesteps"] == killed_at + 64
+    folder = out / latest["checkpoint"]
+    assert {"policy.zip", "vecnormalize.pkl", "mask.pt", "mask.json", "dataset.npz", "optimizer.pt",
+            "state.json"} <= {p.name for p in folder.iterdir()}
+    assert len(list(out.glob("ckpt-*"))) == 1
+    updates = _rows(out / "updates.csv")
+    steps = [int(r["timesteps"]) for r in updates]
+    assert steps == sorted(set(steps)) and steps[-1] == killed_at + 64
+    assert [int(r["update"]) for r in updates] == list(range(1, len(updates) + 1))
+    ious = [float(r["mask_iou"]) for r in updates if math.isfinite(float(r["mask_iou"]))]
+    assert ious and all(0.0 <= iou <= 1.0 for iou in ious)
+    dataset = [int(r["dataset"]) for r in updates]
+    assert dataset == sorted(dataset) and dataset[-1] > 0
+    episodes = [int(r["episode"]) for r in _rows(out / "episodes.csv")]
+    assert episodes == list(range(1, len(episodes) + 1))
+    assert json.loads((out / "config.json").read_text())["mask"] == "online"
+
+    figure = tmp_path / "fig.png"
+    result = CliRunner().invoke(main, ["plot", str(out), "--out", str(figure)])
+    assert result.exit_code == 0 and figure.stat().st_size > 10_000
+
+
+def test_refuses_to_overwrite_and_bad_inputs(tmp_path):
+    out = tmp_path / "run"
+    (out).mkdir()
+    (out / "config.json").write_text("{}")
+    runner = CliRunner()
+    result = runner.invoke(main, ["train", *TINY, "--steps", "32", "--out", str(out)])
+    assert result.exit_code == 2 and "--resume" in result.output
+    result = runner.invoke(main, ["train", *TINY, "--steps", "32", "--out", str(tmp_path / "new"), "--resume"])
+    assert result.exit_code == 2 and "nothing to resume" in result.output
+    result = runner.invoke(main, ["plot", str(tmp_path / "new"), "--out", str(tmp_path / "f.png")])
+    assert result.exit_code == 2

@@ -1,0 +1,89 @@
+"""Online mask learning: observation decoding, batched main-process inference, recording, labelled updates."""
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from pallet_suite.labelling.labeller import Labeller
+from pallet_suite.masks.learned import make_learned_mask
+from train.envs import EnvSpec
+from train.observation import ObservationCodec
+from train.online_mask import MaskVecEnv, OnlineMask, OnlineMaskConfig
+
+
+def _played_env(scenario, steps=3, seed=1):
+    env = EnvSpec(scenario, mask="heuristic").factory(0, seed)()
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    for _ in range(steps):
+        _, _, done, truncated, _ = env.step(env.action_space.sample())
+        if done or truncated:
+            env.reset()
+    return env.unwrapped
+
+
+def test_codec_rebuilds_voxels_heightmap_and_buffer(quick):
+    env = _played_env(quick, steps=4)
+    codec = ObservationCodec(quick)
+    obs = env._observation()
+    state = codec.state(obs["pallet"])
+    np.testing.assert_allclose(state.voxels, env.state.voxels, rtol=1e-6)
+    np.testing.assert_array_equal(state.heightmap, env.state.heightmap)
+    assert codec.buffer(obs["buffer"]) == list(env.sequence.buffer)
+    encoded = codec.encode(env.state, env.sequence.buffer)
+    np.testing.assert_allclose(encoded["pallet"], obs["pallet"])
+    np.testing.assert_allclose(encoded["buffer"], obs["buffer"])
+
+
+def test_main_process_maps_equal_the_mask_on_the_real_state(quick):
+    spec = EnvSpec(quick, mask="online", record_probability=1.0)
+    venv = DummyVecEnv([spec.factory(rank, 3) for rank in range(3)])
+    provider = make_learned_mask(quick, seed=5)
+    wrapped = MaskVecEnv(venv, provider, quick)
+    wrapped.reset()
+    rng = np.random.default_rng(0)
+    recorded = 0
+    for _ in range(6):
+        actions = np.stack([venv.action_space.sample() for _ in range(3)])
+        actions[:, 0] = rng.integers(0, quick.buffer_size, 3)
+        states = [(e.unwrapped.state.copy(), e.unwrapped.sequence.buffer) for e in venv.envs]
+        wrapped.step_async(actions)
+        _, _, _, infos = wrapped.step_wait()
+        for (state, buffer), action, env in zip(states, actions, venv.envs):
+            box = buffer[action[0]]
+            expected = (provider.feasible(state, box, quick.orientations[action[1]]) if box is not None
+                        else np.zeros(quick.grid_shape[:2], bool))
+            np.testing.assert_array_equal(env.unwrapped.mask.next, expected)
+        for info, (state, buffer), action in zip(infos, states, actions):
+            if buffer[action[0]] is not None:
+                query = info["mask_query"]
+                recorded += 1
+                assert query.box == buffer[action[0]]
+                np.testing.assert_array_equal(query.state.voxels, state.voxels)
+    assert recorded > 0
+
+
+def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
+    env = _played_env(quick, steps=2)
+    from pallet_suite.labelling.states import mid_episode_queries
+
+    queries = mid_episode_queries(quick, 12, seed=2)
+    online = OnlineMask(quick, OnlineMaskConfig(epochs=2, max_batches=2, batch_size=8, label_workers=1), seed=0)
+    before = [p.detach().clone() for p in online.model.parameters()]
+    try:
+        metrics = online.update(queries)
+        records = online.dataset.records()
+        labeller = Labeller.for_scenario(quick)
+        for record, query in zip(records[:3], queries[:3]):
+            np.testing.assert_array_equal(record.label, labeller.label(query.state, query.box, query.orientation,
+                                                                       query.seed).feasible)
+    finally:
+        online.close()
+    assert metrics.labelled == 12 and metrics.dataset == 12 and 0.0 <= metrics.iou <= 1.0
+    assert any(not torch.equal(a, b) for a, b in zip(before, online.model.parameters()))
+    online.save(tmp_path)
+    again = OnlineMask(quick, online.config, seed=9)
+    again.load(tmp_path)
+    assert len(again.dataset) == 12 and again.updates == 1
+    for a, b in zip(online.model.state_dict().values(), again.model.state_dict().values()):
+        assert torch.equal(a, b)
+    assert env.state is not None

@@ -1,0 +1,65 @@
+"""PolicyPlanner: loads run and checkpoint folders, plans feasible placements, rejects bad checkpoints."""
+import shutil
+
+import numpy as np
+import pytest
+
+from pallet_suite.errors import CheckpointError
+from pallet_suite.masks.geometric import HeuristicMask
+from pallet_suite.planners.rollout import run_episode
+from pallet_suite.scenario import load_scenario
+from train.agent import AgentConfig
+from train.checkpoint import latest_checkpoint
+from train.planner import PolicyPlanner
+from train.run import RunConfig, TrainingRun
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    quick = load_scenario(preset="quick")
+    out = tmp_path_factory.mktemp("run") / "heuristic"
+    config = RunConfig(scenario=quick.to_dict(), steps=32, mask="heuristic", envs=1,
+                       agent=AgentConfig(n_steps=32, batch_size=32, n_epochs=1))
+    TrainingRun.open(out, config, resume=False).train(progress=False)
+    return out
+
+
+def test_plans_cells_the_heuristic_mask_allows(run_dir, quick):
+    planner = PolicyPlanner.load(run_dir, scenario=quick)
+    episode = run_episode(quick, planner, seed=4, mask="heuristic", record=True)
+    assert episode.length >= 1
+    heuristic = HeuristicMask()
+    for state in episode.frames[:-1]:
+        from pallet_suite.planners.base import PlanningState
+
+        buffer = tuple(planner.scenario.box_types[:quick.buffer_size])
+        placement = planner.plan(PlanningState(state, buffer))
+        allowed = heuristic.feasible(state, buffer[placement.slot], placement.orientation)
+        allowed &= state.feasible_space(state.extent(buffer[placement.slot], placement.orientation))
+        assert not allowed.any() or allowed[placement.cell]
+
+
+def test_checkpoint_folder_alone_is_a_planner(run_dir, tmp_path, quick):
+    copy = tmp_path / "bundled"
+    shutil.copytree(latest_checkpoint(run_dir), copy)
+    a, b = PolicyPlanner.load(run_dir), PolicyPlanner.load(copy)
+    state = run_episode(quick, a, seed=1, mask="heuristic").seed
+    assert state == 1
+    from pallet_suite.pallet import PalletState
+    from pallet_suite.planners.base import PlanningState
+
+    planning = PlanningState(PalletState(quick), tuple(quick.box_types[:2]))
+    assert a.plan(planning) == b.plan(planning)
+
+
+def test_bad_checkpoints_raise_checkpoint_error(run_dir, tmp_path, paper):
+    with pytest.raises(CheckpointError):
+        PolicyPlanner.load(tmp_path / "missing")
+    with pytest.raises(CheckpointError, match="grid"):
+        PolicyPlanner.load(run_dir, scenario=paper)
+    broken = tmp_path / "broken"
+    shutil.copytree(latest_checkpoint(run_dir), broken)
+    (broken / "policy.zip").write_bytes(b"not a zip")
+    with pytest.raises(CheckpointError):
+        PolicyPlanner.load(broken)
+    assert np.isfinite(1.0)
