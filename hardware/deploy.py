@@ -77,11 +77,12 @@ def released_pose(calibration: Calibration, placed: PlacedBox, tool_position: np
 def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_interface: str, can_channel: str,
                         dry_run: bool, can_log: str | None, seed: int, progress: bool,
                         calibration: Calibration | None = None, registry: TagRegistry | None = None,
-                        fault: FaultPlan | None = None) -> dict:
+                        fault: FaultPlan | None = None, picture: str | None = None) -> dict:
     """Run one pallet on the cell; `{"summary": {...}, "placements": [one dict per box]}`.
 
     A safety stop ends the run at once (every drive quick-stopped, nothing more sent); the summary
-    names the joint and the reason. `fault` injects a fault into the simulated arm (dry runs only).
+    names the joint and the reason. `fault` injects a fault into the simulated arm (dry runs only);
+    `picture` writes a PNG of the run (pallet from above, tool error per box).
     """
     calibration = calibration or load_calibration()
     registry = registry or load_registry()
@@ -178,8 +179,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
             log.info("box %d tag %d -> cell %s orientation %d: tool error %.2f mm %.2f deg", index, chosen.tag_id,
                      record["cell"], decision.orientation, record["position_error_mm"], record["yaw_error_deg"])
             bar.update(1)
-        else:
-            q = cell.driver.move(motion.home)
+        q = cell.driver.move(motion.home)
     except SafetyStop as exc:
         status, stop = "safe_stop", exc
         log.error("%s", exc)
@@ -200,4 +200,9 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
         "dry_run": dry_run, "can": f"{'virtual' if dry_run else can_interface}:{can_channel}",
         "can_log": can_log, "duration_s": time.monotonic() - started,
     }
-    return {"summary": summary, "placements": placements}
+    report = {"summary": summary, "placements": placements}
+    if picture is not None:
+        from hardware.report import save_run_picture
+
+        summary["picture"] = str(save_run_picture(report, scenario, picture))
+    return report

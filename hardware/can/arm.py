@@ -41,6 +41,7 @@ class ArmDriver:
         self.counts_per_rad: list[int] = []
         self.emcy: list[tuple[str, int]] = []
         self.stopped: SafetyStop | None = None
+        self._last_check: float | None = None
         for name, node_id in zip(joint_names, node_ids):
             node = BaseNode402(node_id, str(c.DRIVE_EDS))
             network.add_node(node)
@@ -84,10 +85,28 @@ class ArmDriver:
         """Last reported actual joint angles (rad)."""
         return np.array([node.tpdo_values[0x6064] / cpr for node, cpr in zip(self.nodes, self.counts_per_rad)])
 
+    def _resync(self, resumed: float) -> None:
+        """After the controller itself was away (planning, reading the camera), wait for fresh messages.
+
+        Ages only count while the controller listens: frames its busy process could not take in
+        are not the drives' fault. Each drive gets one timeout to send a heartbeat and a TPDO newer
+        than `resumed`; the regular check then judges whatever arrived.
+        """
+        deadline = time.monotonic() + max(self.watchdog.heartbeat_timeout, self.watchdog.feedback_timeout)
+        while time.monotonic() < deadline:
+            if all((node.nmt.timestamp or 0) > resumed and (node.tpdo[1].timestamp or 0) > resumed
+                   for node in self.nodes):
+                return
+            time.sleep(POLL_S)
+
     def check(self) -> None:
         """Raise SafetyStop (after quick-stopping) on EMCY, FAULT, internal limit, heartbeat or feedback age."""
         if self.stopped is not None:
             raise self.stopped
+        now = time.time()
+        if self._last_check is not None and now - self._last_check > self.watchdog.feedback_timeout / 2:
+            self._resync(now)
+        self._last_check = time.time()
         try:
             if self.emcy:
                 joint, code = self.emcy[0]

@@ -22,8 +22,9 @@ def test_dry_run_places_all_nine_boxes_within_tolerance(real, first_fit, fast_ca
     log = tmp_path / "cell.blf"
     report = run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="virtual", can_channel=channel,
                                  dry_run=True, can_log=str(log), seed=0, progress=False,
-                                 calibration=fast_calibration, registry=registry)
+                                 calibration=fast_calibration, registry=registry, picture=str(tmp_path / "run.png"))
     summary, placements = report["summary"], report["placements"]
+    assert (tmp_path / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert summary["status"] == "completed"
     assert summary["boxes_placed"] == summary["boxes_total"] == 9
     assert sorted(p["tag"] for p in placements) == list(range(9))

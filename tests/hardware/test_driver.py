@@ -119,3 +119,18 @@ def test_missing_drives_fail_start_with_a_clear_error(fast_calibration, arm, cha
 def test_bad_interface_is_a_bus_error(fast_calibration, arm):
     with pytest.raises(BusError, match="cannot open CAN interface 'nosuchbus'"):
         open_cell(fast_calibration, arm, "nosuchbus", "x", dry_run=False)
+
+
+def test_watchdog_resyncs_after_the_controller_was_away_but_still_catches_a_stall(cell, fast_calibration):
+    cell.driver.move(fast_calibration.home + 0.05)
+    # Pretend the controller was busy (planning) for a second: old frames are not held against the drives.
+    cell.driver._last_check = time.time() - 1.0
+    for node in cell.driver.nodes:
+        node.tpdo[1].timestamp -= 1.0
+    cell.driver.check()
+    assert cell.driver.stopped is None
+    cell.sim.drives[4].stall_feedback()
+    cell.driver._last_check = time.time() - 1.0
+    with pytest.raises(SafetyStop, match="wrist_2_joint: feedback stalled"):
+        cell.driver.check()
+    assert cell.driver.stopped is not None
