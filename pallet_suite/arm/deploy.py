@@ -35,7 +35,7 @@ def env_info(scenario: Scenario, robot: str, seed: int) -> str:
 
 
 class VideoRecorder:
-    """Writes every `every`-th control step of the env's front camera to an mp4 (OpenCV)."""
+    """Writes every `every`-th control step of the arena's `cellview` camera to an mp4 (OpenCV)."""
 
     def __init__(self, env, path: str, every: int = 4, size: tuple[int, int] = (320, 240)) -> None:
         import cv2
@@ -50,7 +50,7 @@ class VideoRecorder:
         if self.count % self.every == 0:
             import cv2
 
-            frame = self.env.sim.render(camera_name="frontview", width=self.size[0], height=self.size[1])[::-1]
+            frame = self.env.sim.render(camera_name="cellview", width=self.size[0], height=self.size[1])[::-1]
             self.writer.write(cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_RGB2BGR))
         self.count += 1
 
@@ -58,7 +58,8 @@ class VideoRecorder:
         self.writer.release()
 
 
-def _pose_error(achieved: np.ndarray, planned: np.ndarray, unit: float, orientation: int) -> dict:
+def _pose_error(achieved: np.ndarray, planned: np.ndarray, unit: float) -> dict:
+    """x-y distance and z offset (scenario units), yaw (degrees, modulo a half turn) of achieved vs planned."""
     xy = float(np.linalg.norm(achieved[:2] - planned[:2]) / unit)
     dz = float((achieved[2] - planned[2]) / unit)
     w, z = achieved[3], achieved[6]
@@ -118,10 +119,10 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
                 placements.append(row)
                 end = result.failure
                 break
-            verdict = judge_arm(env, placed, result.body, reference_poses(env, placed, result.planned))
+            verdict = judge_arm(env, placed, result.body, reference_poses(env, result.planned))
             achieved = env.oracle_pose(result.body, decision.orientation)
             row.update(arm_verdict=verdict.as_dict(), agree=verdict.stable == teleport.stable,
-                       pose_error=_pose_error(achieved, result.planned, unit, decision.orientation))
+                       pose_error=_pose_error(achieved, result.planned, unit))
             placements.append(row)
             if not verdict.stable:
                 end = "unstable"

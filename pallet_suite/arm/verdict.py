@@ -43,7 +43,7 @@ class ArmVerdict:
                 "sink": self.sink}
 
 
-def reference_poses(env, placed: PlacedBox, planned: np.ndarray) -> np.ndarray:
+def reference_poses(env, planned: np.ndarray) -> np.ndarray:
     """World-frame reference rows (pos, quat, crush): the pile before the placement, then the plan."""
     rows = np.vstack([env.pallet.poses, planned[None, :]]).copy()
     rows[:, :3] += env.pallet_origin

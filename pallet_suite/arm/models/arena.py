@@ -20,12 +20,21 @@ def _pallet_top_attrs() -> dict[str, str]:
     return {"friction": geom.get("friction"), "rgba": geom.get("rgba")}
 
 
+def look_at_xyaxes(pos, target) -> np.ndarray:
+    """MuJoCo camera `xyaxes` (right, up) for a camera at `pos` looking at `target`, z up."""
+    forward = np.asarray(target, float) - np.asarray(pos, float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    return np.concatenate([right, np.cross(right, forward)])
+
+
 def _vec(values) -> str:
     return " ".join(f"{float(v):.6g}" for v in values)
 
 
 class PalletArena(Arena):
-    """Floor, a pallet whose top-left corner sits at `pallet_origin` and a buffer table.
+    """Floor, a pallet whose (0, 0) corner sits at `pallet_origin` and a buffer table.
 
     `pallet_origin` is the world position of the pallet's (x=0, y=0) corner on its top face: the
     teleport oracle's frame. `table_center`/`table_half_size` give the buffer table's top face.
@@ -41,9 +50,13 @@ class PalletArena(Arena):
         half = np.array([*self.pallet_size_m / 2, self.pallet_origin[2] / 2])
         centre = np.array([*(self.pallet_origin[:2] + self.pallet_size_m / 2), self.pallet_origin[2] / 2])
         self.worldbody.append(ET.Element("geom", name="pallet", type="box", size=_vec(half), pos=_vec(centre),
-                                         friction=top["friction"], rgba=top["rgba"], group="0"))
+                                         friction=top["friction"], rgba=top["rgba"], group="1"))
+        # A camera that sees the robot, the pallet and the buffer table ("cellview").
+        eye = np.array([1.9, -1.3, 2.0])
+        self.worldbody.append(ET.Element("camera", name="cellview", mode="fixed", pos=_vec(eye),
+                                         xyaxes=_vec(look_at_xyaxes(eye, [0.35, 0.1, 0.8]))))
         th = self.table_half_size
         tc = self.table_center
         self.worldbody.append(ET.Element("geom", name="buffer_table", type="box",
                                          size=_vec([th[0], th[1], tc[2] / 2]), pos=_vec([tc[0], tc[1], tc[2] / 2]),
-                                         friction=top["friction"], rgba="0.35 0.35 0.4 1", group="0"))
+                                         friction=top["friction"], rgba="0.35 0.35 0.4 1", group="1"))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 import numpy as np
-from robosuite.models.objects import MujocoGeneratedObject
+from robosuite.models.objects import MujocoGeneratedObject, MujocoXMLObject
 
 from pallet_suite.physics.scene import BoxPhysics, box_body_xml
 
@@ -33,8 +33,12 @@ class CrushableBox(MujocoGeneratedObject):
         self._get_object_properties()
 
     def _get_object_subtree(self) -> ET.Element:
-        xml = box_body_xml(BODY, self.phys, (0.0, 0.0, 0.0), friction=self.friction, rgba=self.rgba)
-        return ET.fromstring(xml)
+        """The shared box body, plus massless visual copies of its geoms (robosuite draws group 1)."""
+        body = ET.fromstring(box_body_xml(BODY, self.phys, (0.0, 0.0, 0.0), friction=self.friction, rgba=self.rgba))
+        for parent in body.iter("body"):
+            for geom in list(parent.findall("geom")):
+                parent.append(MujocoXMLObject._duplicate_visual_from_collision(geom))
+        return body
 
     @property
     def body_name(self) -> str:
