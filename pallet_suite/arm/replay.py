@@ -15,17 +15,17 @@ from pallet_suite.errors import PalletError
 
 def replay_demo(path: str | Path, mode: str = "actions", video: str | None = None) -> dict:
     """Replay every demo in `path`; per demo the largest |replayed - recorded| state difference."""
+    if mode not in ("states", "actions"):
+        raise PalletError(f"mode must be 'states' or 'actions', got {mode!r}")
+    path = Path(path)
+    if not path.is_file():
+        raise PalletError(f"demo file not found: {path}")
     import h5py
     import robosuite
 
     import pallet_suite.arm.environments.palletize  # noqa: F401  (registers the task)
     from pallet_suite.arm.deploy import VideoRecorder
 
-    if mode not in ("states", "actions"):
-        raise PalletError(f"mode must be 'states' or 'actions', got {mode!r}")
-    path = Path(path)
-    if not path.is_file():
-        raise PalletError(f"demo file not found: {path}")
     try:
         handle = h5py.File(path, "r")
     except OSError as exc:
