@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import Record
-from pallet_suite.masks.learned import Encoding, save_checkpoint
+from pallet_suite.masks.learned import CORNER_CHANNELS, SIZE_CHANNELS, Encoding, save_checkpoint
 from pallet_suite.masks.unet import MaskUNet
 from train.mask_dataset import MaskDataset
 
@@ -112,16 +112,22 @@ def symmetry(x: torch.Tensor, target: torch.Tensor, fits: torch.Tensor, mirror: 
     Transposing (square grids only) also swaps the footprint's two size channels.
     """
     length, width = x.shape[1:3]
-    extent = (round(float(x[3, 0, 0, 0]) * length), round(float(x[4, 0, 0, 0]) * width))
+    extent = (round(float(x[SIZE_CHANNELS[0], 0, 0, 0]) * length), round(float(x[SIZE_CHANNELS[1], 0, 0, 0]) * width))
+    corner = list(CORNER_CHANNELS)
+    voxel = [c for c in range(x.shape[0]) if c not in CORNER_CHANNELS and c not in SIZE_CHANNELS]
     for axis in (0, 1):
         if mirror[axis]:
-            x = torch.cat([x[:2].flip(axis + 1), _mirror_corners(x[2:3], axis + 1, extent[axis]), x[3:]])
+            x = x.clone()
+            x[voxel] = x[voxel].flip(axis + 1)
+            x[corner] = _mirror_corners(x[corner], axis + 1, extent[axis])
             target = _mirror_corners(target, axis, extent[axis])
             fits = _mirror_corners(fits, axis, extent[axis])
     if transpose:
         if length != width:
             raise PalletError("only a square pallet can be transposed")
-        x = x.transpose(1, 2)[[0, 1, 2, 4, 3, 5, 6, 7]]
+        order = list(range(x.shape[0]))
+        order[SIZE_CHANNELS[0]], order[SIZE_CHANNELS[1]] = SIZE_CHANNELS[1], SIZE_CHANNELS[0]
+        x = x.transpose(1, 2)[order]
         target, fits = target.T, fits.T
     return x, target, fits
 

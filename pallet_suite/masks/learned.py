@@ -8,8 +8,15 @@ Input encoding (shared by training and inference through `Encoding.encode`), per
   drop height plus its height). The label of a cell depends on the maximum of the heightmap over the
   box's footprint, a window-max a small network finds hard to learn; this channel hands it over, and
   with it the support level each footprint cell is compared with;
-- channels 3-7: the box's rotated size (over L, W, H), density and rigidity, broadcast as constants
+- channel 3, the *footprint profile*: at corner (x, y), voxel z holds the share of the box's
+  footprint cells whose heightmap is z. At the drop height this is the support ratio; below it, the
+  gaps. It is also indexed by the corner, so the decision for a cell can be made by local
+  convolutions instead of an aggregation over an up-to-8x8 window learnt from few samples;
+- channels 4-8: the box's rotated size (over L, W, H), density and rigidity, broadcast as constants
   (the paper's input), so the network knows the load and the footprint.
+
+Channels 2-3 (and the label) are indexed by the box's minimum corner, channels 0-1 by voxel; the
+training augmentation relies on that split (`CORNER_CHANNELS`, `SIZE_CHANNELS`).
 
 The network's map is thresholded and then restricted to cells where the box fits on the pallet
 under the height limit (the `none` mask: pure geometry, no reason to learn it); the env projects the
@@ -28,6 +35,7 @@ from typing import Sequence
 
 import numpy as np
 import torch
+from numpy.lib.stride_tricks import sliding_window_view
 
 from pallet_suite.boxes import Box
 from pallet_suite.errors import CheckpointError
@@ -38,8 +46,10 @@ from pallet_suite.scenario import Scenario
 
 WEIGHTS_FILE = "mask.pt"
 CONFIG_FILE = "mask.json"
-FORMAT = "pallet_suite.mask/1"
-CHANNELS = 8
+FORMAT = "pallet_suite.mask/2"
+CHANNELS = 9
+CORNER_CHANNELS = (2, 3)  # indexed by the box's minimum corner, like the label
+SIZE_CHANNELS = (4, 5)    # footprint length / L and width / W
 
 
 @dataclass(frozen=True)
@@ -66,9 +76,14 @@ class Encoding:
         out[1] = state.voxels[1] / self.rigidity_scale
         z = np.arange(height)
         out[2] = fits[:, :, None] & (z >= drop[:, :, None]) & (z < (drop + extent[2])[:, :, None])
+        out[3] = 0.0
+        if extent[0] <= length and extent[1] <= width:
+            windows = sliding_window_view(state.heightmap, extent[:2])
+            profile = np.eye(height + 1, dtype=np.float32)[windows].mean(axis=(2, 3))[..., :height]
+            out[3, :windows.shape[0], :windows.shape[1]] = profile
         constants = (extent[0] / length, extent[1] / width, extent[2] / height,
                      box.density / self.density_scale, box.rigidity / self.rigidity_scale)
-        for channel, value in enumerate(constants, start=3):
+        for channel, value in enumerate(constants, start=4):
             out[channel] = value
         return out, fits
 

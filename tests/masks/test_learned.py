@@ -31,7 +31,10 @@ def test_encoding_channels(paper, pile):
     assert x[2, 0, 0].nonzero()[0].tolist() == [6, 7, 8, 9]
     # a corner whose footprint leaves the pallet has no landing column and does not fit
     assert not fits[24, 24] and x[2, 24, 24].sum() == 0
-    assert np.allclose(x[3:, 5, 5, 5], [6 / 25, 6 / 25, 4 / 20, 500 / 5000, 0.5 / 3])
+    # footprint profile of corner (0, 3): half the 6x6 footprint on the soft box top (6), half on the floor
+    assert x[3, 0, 3, 6] == pytest.approx(0.5) and x[3, 0, 3, 0] == pytest.approx(0.5)
+    assert x[3, 0, 0].sum() == pytest.approx(1.0) and x[3, 24, 24].sum() == 0
+    assert np.allclose(x[4:, 5, 5, 5], [6 / 25, 6 / 25, 4 / 20, 500 / 5000, 0.5 / 3])
 
 
 def test_random_provider_is_seeded_and_stays_in_geometry(paper, pile):
