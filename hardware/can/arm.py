@@ -171,7 +171,8 @@ class ArmDriver:
             node.rpdo[1]["Target position"].raw = int(round(value * cpr))
             node.rpdo[1]["Controlword"].raw = c.CW_ENABLE_OPERATION | c.CW_NEW_SETPOINT | c.CW_CHANGE_IMMEDIATELY
             node.rpdo[1].transmit()
-        ack_deadline = time.monotonic() + self.watchdog.feedback_timeout
+        # The ack comes with each drive's next TPDO; one that is later than both watchdog timeouts is a fault.
+        ack_deadline = time.monotonic() + self.watchdog.heartbeat_timeout + self.watchdog.feedback_timeout
         self._wait(lambda node: node.statusword & c.SW_SETPOINT_ACK, ack_deadline, "set-point acknowledge")
         for node in self.nodes:
             node.rpdo[1]["Controlword"].raw = c.CW_ENABLE_OPERATION
