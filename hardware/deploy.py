@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from hardware.camera.base import FrameSource, Intrinsics
 from hardware.cell import open_cell
-from hardware.errors import CameraError, HardwareError, SafetyStop, TagError
+from hardware.errors import CameraError, HardwareError, MotionError, SafetyStop, TagError
 from hardware.motion.calibration import Calibration, load_calibration
 from hardware.motion.plan import MotionPlanner
 from hardware.sim.faults import FaultPlan
@@ -63,6 +63,24 @@ def _yaw_error(a: float, b: float) -> float:
     return abs(_signed_yaw(a - b))
 
 
+def _next_buffer(source: FrameSource, detector: TagDetector, registry: TagRegistry, calibration: Calibration,
+                 metres_per_unit: float, wait: bool) -> tuple | None:
+    """The buffer from the next frame with a tag; with `wait`, frames without tags are skipped.
+
+    None when the source has ended (or, without `wait`, when the frame shows no box).
+    """
+    while True:
+        try:
+            frame = source.read()
+        except CameraError:
+            return None
+        seen = read_buffer(detector.detect(frame), registry, calibration, metres_per_unit)
+        if any(s is not None for s in seen):
+            return seen
+        if not wait:
+            return None
+
+
 def released_pose(calibration: Calibration, placed: PlacedBox, tool_position: np.ndarray, yaw_offset: float) -> np.ndarray:
     """The pallet-state pose row of a box let go with the tool at `tool_position` (base frame, box top centre).
 
@@ -81,7 +99,8 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
     """Run one pallet on the cell; `{"summary": {...}, "placements": [one dict per box]}`.
 
     A safety stop ends the run at once (every drive quick-stopped, nothing more sent); the summary
-    names the joint and the reason. `fault` injects a fault into the simulated arm (dry runs only);
+    names the joint and the reason. A tag or pose that cannot be trusted or reached ends the run
+    with status "refused" and the message, the arm at rest. `fault` injects a fault into the simulated arm (dry runs only);
     `picture` writes a PNG of the run (pallet from above, tool error per box).
     """
     calibration = calibration or load_calibration()
@@ -109,7 +128,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
     pallet = PalletState(scenario)
     planner.reset(seed)
     placements: list[dict] = []
-    status, stop = "completed", None
+    status, stop, refusal = "completed", None, None
     latencies: list[float] = []
     placed_tags: set[int] = set()
     started = time.monotonic()
@@ -121,14 +140,9 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
         for index in range(total):
             if conveyor is not None:
                 conveyor.present([None if i is None else tagged[i] for i in arrivals.buffer])
-            try:
-                frame = source.read()
-            except CameraError:
-                status = "camera_ended"
-                break
-            seen = read_buffer(detector.detect(frame), registry, calibration, mpu)
-            if all(s is None for s in seen):
-                status = "no_boxes_seen"
+            seen = _next_buffer(source, detector, registry, calibration, mpu, wait=conveyor is None)
+            if seen is None:
+                status = "camera_ended" if conveyor is None else "no_boxes_seen"
                 break
             for s in seen:
                 if s is not None and s.tag_id in placed_tags:
@@ -183,6 +197,9 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
     except SafetyStop as exc:
         status, stop = "safe_stop", exc
         log.error("%s", exc)
+    except (TagError, MotionError) as exc:
+        status, refusal = "refused", str(exc)
+        log.error("refused: %s", exc)
     finally:
         bar.close()
         cell.close()
@@ -196,7 +213,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
         "tolerance_deg": math.degrees(calibration.tolerance_yaw),
         "all_within_tolerance": all(p["within_tolerance"] for p in done) and bool(done),
         "plan_latency_ms_median": statistics.median(latencies) if latencies else None,
-        "stop_joint": stop.joint if stop else None, "stop_reason": stop.reason if stop else None,
+        "stop_joint": stop.joint if stop else None, "stop_reason": stop.reason if stop else refusal,
         "dry_run": dry_run, "can": f"{'virtual' if dry_run else can_interface}:{can_channel}",
         "can_log": can_log, "duration_s": time.monotonic() - started,
     }

@@ -5,6 +5,7 @@ import math
 import threading
 from dataclasses import dataclass
 
+from hardware.errors import HardwareError
 from hardware.sim.arm import SimulatedArm
 
 KINDS = ("drive_fault", "heartbeat_loss", "stalled_feedback", "position_limit")
@@ -23,7 +24,7 @@ class FaultPlan:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"fault kind must be one of {KINDS}, got {self.kind!r}")
+            raise HardwareError(f"fault kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
 
     def due(self, box: int, waypoint: str) -> bool:
         return box == self.box and waypoint == self.waypoint

@@ -5,13 +5,18 @@ Tolerance (stated in assets/calibration/cell.yaml): the simulated tool at every 
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import re
 
 import can
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
 from hardware.deploy import run_hardware_deploy
+from hardware.errors import HardwareError
+from hardware.motion.calibration import Frame2D
 from hardware.sim.faults import FaultPlan
 from pallet_suite.cli import main
 from tests.hardware.buslog import split_at_quick_stop
@@ -70,8 +75,6 @@ def test_each_fault_ends_in_a_safe_stop_with_nothing_sent_after(kind, reason, re
 
 
 def test_synthetic_camera_needs_dry_run(real, first_fit, fast_calibration):
-    from hardware.errors import HardwareError
-
     with pytest.raises(HardwareError, match="--dry-run only"):
         run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="socketcan", can_channel="can0",
                             dry_run=False, can_log=None, seed=0, progress=False, calibration=fast_calibration)
@@ -92,8 +95,6 @@ def test_cli_bad_inputs_exit_2(tmp_path):
 
 @pytest.mark.slow
 def test_cli_dry_run_with_a_registry_planner(tmp_path):
-    import json
-
     log = tmp_path / "cli.asc"
     result = CliRunner().invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
                                        "--camera", "synthetic", "--dry-run", "--can-log", str(log), "--json"])
@@ -101,3 +102,20 @@ def test_cli_dry_run_with_a_registry_planner(tmp_path):
     summary = json.loads(result.output)["summary"]
     assert summary["boxes_placed"] >= 1 and summary["all_within_tolerance"]
     assert log.stat().st_size > 0
+
+
+def test_unknown_fault_kind_is_refused():
+    with pytest.raises(HardwareError, match="fault kind must be one of"):
+        FaultPlan("gremlins", joint=0)
+
+
+def test_an_unreachable_place_ends_the_run_refused_with_its_message(real, first_fit, fast_calibration, registry,
+                                                                     channel):
+    far = dataclasses.replace(fast_calibration, pallet=Frame2D(np.array([0.7, -0.305, -0.40]), 0.0))
+    report = run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="virtual", can_channel=channel,
+                                 dry_run=True, can_log=None, seed=0, progress=False, calibration=far,
+                                 registry=registry)
+    summary = report["summary"]
+    assert summary["status"] == "refused"
+    assert "outside the workspace" in summary["stop_reason"] or "no IK solution" in summary["stop_reason"]
+    assert summary["boxes_placed"] == 0 and summary["stop_joint"] is None
