@@ -12,7 +12,7 @@ import numpy as np
 from hardware.motion.calibration import load_calibration, rot_z
 
 SIZES = {"640x480": (640, 480), "1280x720": (1280, 720)}
-PLANNER = "dbl"
+PLANNER = "greedy"
 
 
 def _median_ms(samples: list[float]) -> float:
