@@ -25,10 +25,12 @@ from pallet_suite.errors import PalletError
 @click.option("--can-channel", default="pallet0", show_default=True, help="hardware: python-can channel.")
 @click.option("--can-log", type=click.Path(dir_okay=False), default=None, help="hardware: log every frame (.asc/.blf).")
 @click.option("--dry-run", is_flag=True, help="hardware: drive the simulated arm on the bus instead of real drives.")
+@click.option("--picture", type=click.Path(dir_okay=False), default=None,
+              help="hardware: write a PNG of the run (pallet from above, tool error per box).")
 @click.option("--yes", is_flag=True, help="hardware: skip the confirmation before moving a real arm.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 def deploy(target: str, scenario, planner_name, checkpoint, episodes, seed, robot, video, record, camera,
-           can_interface, can_channel, can_log, dry_run, yes, as_json) -> None:
+           can_interface, can_channel, can_log, dry_run, picture, yes, as_json) -> None:
     """Check plans with a robot: in robosuite (arm physics) or on the cell over CAN."""
     planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
     if target == "robosuite":
@@ -45,7 +47,7 @@ def deploy(target: str, scenario, planner_name, checkpoint, episodes, seed, robo
 
         report = run_hardware_deploy(scenario, planner, camera=camera, can_interface=can_interface,
                                      can_channel=can_channel, dry_run=dry_run, can_log=can_log, seed=seed,
-                                     progress=not as_json)
+                                     progress=not as_json, picture=picture)
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
