@@ -36,8 +36,8 @@ from train.mask_dataset import MaskDataset
 class TrainConfig:
     """Optimisation settings for `train_mask`."""
 
-    batch_size: int = 32
-    lr: float = 3e-3
+    batch_size: int = 16
+    lr: float = 5e-3
     weight_decay: float = 1e-5
     dice_weight: float = 0.0
     patience: int = 4

@@ -5,7 +5,7 @@ As in the paper's released code, the decoder ends in `Conv3d(C, 1, kernel=(1, 1,
 Pooling uses `ceil_mode` and the decoder upsamples to each skip's exact size, so any grid works
 (25 x 25 x 20, 12 x 12 x 10, ...); only the height `H` is fixed per model, by the scenario.
 
-Width and depth are sized for CPU (see `pallet bench mask`): 4/8/16 channels over three levels,
+Width and depth are sized for CPU (see `pallet bench mask`): 6/12/24 channels over three levels,
 with BatchNorm. PyTorch routes a batch-1 3x3x3 convolution on a small grid to its slow im2col path
 (`slow_conv3d_forward`, ~5x slower than oneDNN here), so `Conv3d` below calls oneDNN directly on CPU.
 """
@@ -24,7 +24,7 @@ class UNetConfig:
 
     in_channels: int
     height: int
-    widths: tuple[int, ...] = (4, 8, 16)
+    widths: tuple[int, ...] = (6, 12, 24)
 
     def to_dict(self) -> dict:
         return {**asdict(self), "widths": list(self.widths)}
@@ -38,7 +38,7 @@ class Conv3d(nn.Conv3d):
     """`nn.Conv3d` that uses oneDNN for batch-1 float32 CPU tensors too (same numbers, same gradients).
 
     PyTorch's own heuristic sends batch-1 inputs with small kernels to the im2col fallback, which
-    made a single decision cost ~35 ms instead of ~7 ms on one thread.
+    made one decision of an 8/16/32 network cost ~35 ms instead of ~10 ms on one thread.
     """
 
     def _conv_forward(self, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
