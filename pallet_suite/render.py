@@ -57,7 +57,7 @@ def render_mujoco(state: PalletState, width: int = 800, height: int = 600,
     """RGB image of the pile at its settled poses, rendered offscreen by MuJoCo (EGL)."""
     import mujoco
 
-    from pallet_suite.physics.scene import box_body_xml, scene_xml
+    from pallet_suite.physics.scene import PALLET_RGBA, box_body_xml, scene_xml
     from pallet_suite.physics.world import placed_physics, release_pose
 
     scenario = state.scenario
@@ -73,7 +73,7 @@ def render_mujoco(state: PalletState, width: int = 800, height: int = 600,
             f'<geom type="plane" size="{4 * size[0]} {4 * size[1]} 0.01" pos="{size[0] / 2} {size[1] / 2} -0.08" '
             f'rgba="0.32 0.34 0.38 1" contype="0" conaffinity="0"/>')
     # The physics floor is the pallet's top face; hide it so the pallet slab and the ground show.
-    xml = scene_xml(bodies, size, extra_static=slab).replace('rgba="0.55 0.45 0.3 1"', 'rgba="0 0 0 0"')
+    xml = scene_xml(bodies, size, extra_static=slab).replace(f'rgba="{PALLET_RGBA}"', 'rgba="0 0 0 0"')
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

@@ -84,6 +84,44 @@ def _near(a: PlacedBox, b: PlacedBox, margin: int = 1) -> bool:
                for k in range(3))
 
 
+class PileMeasure:
+    """Worst drift, tilt and sink of a set of bodies against their reference poses, and the verdict.
+
+    Shared by the teleport oracle and the robosuite task, so both judge a pile by the same rule:
+    x-y drift and tilt per box, and sink as the drop of a box's top beyond the mean drop of the
+    tops it rests on (`support_rows`: rows of supporters in this set, -1 for the floor or a fixed box).
+    """
+
+    def __init__(self, body_ids: np.ndarray, crush_adr: np.ndarray, heights: np.ndarray,
+                 support_rows: list[list[int]], scenario: Scenario, reference: np.ndarray) -> None:
+        self.body_ids, self.crush_adr, self.heights = body_ids, crush_adr, heights
+        self.support_rows, self.thresholds = support_rows, scenario.thresholds
+        self.unit = scenario.metres_per_unit
+        self.reference = reference
+        self.ref_top = reference[:, 2] + heights + reference[:, 7]
+        self.ref_up = np.array([up_axis(q) for q in reference[:, 3:7]])
+
+    def __call__(self, data: mujoco.MjData) -> tuple[float, float, float, str | None]:
+        pos = data.xpos[self.body_ids]
+        up = data.xmat[self.body_ids][:, 6:9]
+        crush = data.qpos[self.crush_adr]
+        drift = np.linalg.norm(pos[:, :2] - self.reference[:, :2], axis=1) / self.unit
+        tilt = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", up, self.ref_up), -1.0, 1.0)))
+        top_drop = self.ref_top - (pos[:, 2] + self.heights * up[:, 2] + crush)
+        support_drop = np.array([np.mean([top_drop[s] if s >= 0 else 0.0 for s in rows]) if rows else 0.0
+                                 for rows in self.support_rows])
+        sink = (top_drop - support_drop) / self.unit
+        worst = (float(drift.max()), float(tilt.max()), float(sink.max()))
+        reason = None
+        if worst[2] > self.thresholds.sink:
+            reason = "sink"
+        elif worst[1] > self.thresholds.tilt_deg:
+            reason = "tilt"
+        elif worst[0] > self.thresholds.drift:
+            reason = "drift"
+        return (*worst, reason)
+
+
 class CheckScene:
     """A compiled scene for one pile, one affected set and one new box type; rerunnable per release pose."""
 
@@ -128,9 +166,8 @@ class CheckScene:
         for r, adr in enumerate(self.qpos_adr):
             data.qpos[adr:adr + 7] = reference[r, :7]
             data.qpos[self.crush_adr[r]] = reference[r, 7]
-        ref_top = reference[:, 2] + self.heights + reference[:, 7]
-        ref_up = np.array([_up_axis(q) for q in reference[:, 3:7]])
-        unit = self.state.scenario.metres_per_unit
+        measure = PileMeasure(self.body_ids, self.crush_adr, self.heights, self.support_rows,
+                              self.state.scenario, reference)
         max_steps = int(round(settle.max_time / TIMESTEP))
         min_steps = int(round(settle.min_time / TIMESTEP))
         step, calm = 0, 0
@@ -139,7 +176,7 @@ class CheckScene:
         while step < max_steps:
             mujoco.mj_step(model, data, nstep=settle.check_every)
             step += settle.check_every
-            drift, tilt, sink, crossed = self._measure(reference, ref_top, ref_up, unit)
+            drift, tilt, sink, crossed = measure(data)
             reason = reason or crossed
             if not settle.early_exit:
                 continue
@@ -156,28 +193,6 @@ class CheckScene:
         return Verdict(reason is None, reason, drift, tilt, sink, step * TIMESTEP, settled,
                        tuple(self.free) + (NEW,))
 
-    def _measure(self, reference: np.ndarray, ref_top: np.ndarray, ref_up: np.ndarray,
-                 unit: float) -> tuple[float, float, float, str | None]:
-        data, thresholds = self.data, self.state.scenario.thresholds
-        pos = data.xpos[self.body_ids]
-        up = data.xmat[self.body_ids][:, 6:9]
-        crush = data.qpos[self.crush_adr]
-        drift = np.linalg.norm(pos[:, :2] - reference[:, :2], axis=1) / unit
-        tilt = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", up, ref_up), -1.0, 1.0)))
-        top_drop = ref_top - (pos[:, 2] + self.heights * up[:, 2] + crush)
-        support_drop = np.array([np.mean([top_drop[s] if s >= 0 else 0.0 for s in rows]) if rows else 0.0
-                                 for rows in self.support_rows])
-        sink = (top_drop - support_drop) / unit
-        worst = (float(drift.max()), float(tilt.max()), float(sink.max()))
-        reason = None
-        if worst[2] > thresholds.sink:
-            reason = "sink"
-        elif worst[1] > thresholds.tilt_deg:
-            reason = "tilt"
-        elif worst[0] > thresholds.drift:
-            reason = "drift"
-        return (*worst, reason)
-
     def _calm(self) -> bool:
         qvel = self.data.qvel
         lin = np.abs(qvel[self.dof_adr[:, None] + np.arange(3)]).max()
@@ -186,7 +201,8 @@ class CheckScene:
         return lin < self.settle.linear_tol and ang < self.settle.angular_tol and lid < self.settle.linear_tol
 
 
-def _up_axis(quat: np.ndarray) -> np.ndarray:
+def up_axis(quat: np.ndarray) -> np.ndarray:
+    """The body's z axis in world coordinates for a (w, x, y, z) quaternion."""
     mat = np.zeros(9)
     mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=np.float64))
     return mat[6:9]

@@ -28,6 +28,9 @@ GAP_M = 0.001
 # each other (and do not cost the solver dozens of side contacts per box).
 SIDE_CLEARANCE_M = 0.002
 GRAVITY = 9.81
+# The pallet's top face (the floor of the teleport scene, the pallet geom of the robosuite task).
+PALLET_FRICTION = "0.6 0.005 0.0001"
+PALLET_RGBA = "0.55 0.45 0.3 1"
 
 
 @dataclass(frozen=True)
@@ -93,7 +96,7 @@ def box_body_xml(name: str, phys: BoxPhysics, pos, quat=(1.0, 0.0, 0.0, 0.0), *,
             f'<body name="{name}_lid" pos="0 0 {2 * hz - lid / 2:.9g}">'
             f'<joint name="{name}_crush" type="slide" axis="0 0 1" limited="true" range="{-phys.crush_travel_m:.9g} 0" '
             f'ref="0" frictionloss="{phys.crush_capacity_n:.9g}" damping="{5.0 * phys.mass + 1.0:.9g}" '
-            f'solreffriction="0.004 1" solimpfriction="0.999 0.9999 0.001"/>'
+            f'solreffriction="0.004 1" solimpfriction="0.9999 0.99999 0.001"/>'
             f'<geom name="{name}_lid_geom" type="box" size="{hx:.9g} {hy:.9g} {lid / 2:.9g}" '
             f'mass="{lid_mass:.9g}" friction="{fr}" rgba="{_vec(rgba)}"/>'
             f'</body></body>')
@@ -113,7 +116,7 @@ def scene_xml(bodies: list[str], floor_size_m: tuple[float, float], extra_static
             f'<worldbody>'
             f'<light pos="{fx / 2} {fy / 2} 3" dir="0 0 -1" directional="true"/>'
             f'<geom name="pallet_top" type="plane" size="{fx * 4} {fy * 4} 0.01" pos="{fx / 2} {fy / 2} 0" '
-            f'friction="0.6 0.005 0.0001" rgba="0.55 0.45 0.3 1"/>'
+            f'friction="{PALLET_FRICTION}" rgba="{PALLET_RGBA}"/>'
             f'{extra_static}{"".join(bodies)}</worldbody></mujoco>')
 
 

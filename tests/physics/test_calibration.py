@@ -105,8 +105,8 @@ def test_calibration_numbers_regression(paper):
     assert 1.9 <= lid <= 2.5, lid                   # travel 2.0 in, limit overshoot allowed
     assert 1.9 <= crushed.sink <= 2.5, crushed.sink
     held = oracle.judge(state, state.candidate(SOFT6, 0, 5, 5))
-    assert 0.02 <= held.sink <= 0.09, held.sink     # soft on soft: ~0.057 in of creep in 1 s (3.3.7)
-    assert -held.settled[0, 7] / paper.metres_per_unit <= 0.09
+    assert 0.02 <= held.sink <= 0.09, held.sink     # soft on soft: ~0.056 in of settling (3.3.7)
+    assert -held.settled[0, 7] / paper.metres_per_unit <= 0.01  # the lid itself creeps ~0.002 in/s
 
 
 def test_seeded_verdicts_are_deterministic(paper):
@@ -130,3 +130,19 @@ def test_unaffected_boxes_are_not_simulated_and_verdicts_agree(paper):
     subset = far.judge(state, new)
     assert len(everything.simulated) == 5 and len(subset.simulated) == 2
     assert (everything.stable, everything.reason) == (subset.stable, subset.reason) == (False, "sink")
+
+
+def test_loaded_soft_lid_does_not_creep_over_a_long_hold(paper):
+    """Arm placements take ~10 s of simulated time: a soft box bearing two light ones must hold."""
+    import mujoco
+
+    from pallet_suite.physics.scene import box_body_xml, box_physics, scene_xml
+
+    inch = paper.metres_per_unit
+    bodies = [box_body_xml(f"b{i}", box_physics(paper, SOFT6, 0), (0.2, 0.2, (6 * i + 0.05) * inch))
+              for i in range(3)]
+    model = mujoco.MjModel.from_xml_string(scene_xml(bodies, (0.6, 0.6)))
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, nstep=int(10 / model.opt.timestep))
+    crush = -data.qpos[model.jnt_qposadr[model.joint("b0_crush").id]] / inch
+    assert crush < 0.1, crush  # ~0.04 in after 10 s on mujoco 3.3.7

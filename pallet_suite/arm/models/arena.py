@@ -1,7 +1,7 @@
 """The work cell: robosuite's empty floor plus a pallet and a buffer (infeed) table.
 
-The pallet's top surface uses the friction and colour of the shared scene's `pallet_top` geom
-(read from `scene_xml`), so boxes meet the same floor as in the teleport oracle.
+The pallet's top surface uses the friction and colour of the shared scene's pallet top, so boxes
+meet the same floor as in the teleport oracle.
 """
 from __future__ import annotations
 
@@ -11,13 +11,7 @@ import numpy as np
 from robosuite.models.arenas import Arena
 from robosuite.utils.mjcf_utils import xml_path_completion
 
-from pallet_suite.physics.scene import scene_xml
-
-
-def _pallet_top_attrs() -> dict[str, str]:
-    """friction and rgba of the shared scene's pallet surface."""
-    geom = ET.fromstring(scene_xml([], (1.0, 1.0))).find(".//geom[@name='pallet_top']")
-    return {"friction": geom.get("friction"), "rgba": geom.get("rgba")}
+from pallet_suite.physics.scene import PALLET_FRICTION, PALLET_RGBA
 
 
 def look_at_xyaxes(pos, target) -> np.ndarray:
@@ -46,11 +40,10 @@ class PalletArena(Arena):
         self.pallet_size_m = np.asarray(pallet_size_m, dtype=float)
         self.table_center = np.asarray(table_center, dtype=float)
         self.table_half_size = np.asarray(table_half_size, dtype=float)
-        top = _pallet_top_attrs()
         half = np.array([*self.pallet_size_m / 2, self.pallet_origin[2] / 2])
         centre = np.array([*(self.pallet_origin[:2] + self.pallet_size_m / 2), self.pallet_origin[2] / 2])
         self.worldbody.append(ET.Element("geom", name="pallet", type="box", size=_vec(half), pos=_vec(centre),
-                                         friction=top["friction"], rgba=top["rgba"], group="1"))
+                                         friction=PALLET_FRICTION, rgba=PALLET_RGBA, group="1"))
         # A camera that sees the robot, the pallet and the buffer table ("cellview").
         eye = np.array([1.9, -1.3, 2.0])
         self.worldbody.append(ET.Element("camera", name="cellview", mode="fixed", pos=_vec(eye),
