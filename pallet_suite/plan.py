@@ -11,11 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError, PlanError
-from pallet_suite.pallet import PalletState
 from pallet_suite.scenario import Scenario, load_scenario
 
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pallet_suite.pallet import PalletState, PlacedBox
+from pallet_suite.pallet import PlacedBox
 from pallet_suite.physics.oracle import PileMeasure
 from pallet_suite.physics.scene import box_physics
 

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from pallet_suite.physics.scene import GAP_M, TIMESTEP, box_body_xml, box_physics, scene_xml
-from pallet_suite.pallet import POSE_WIDTH, PalletState
+from pallet_suite.pallet import POSE_WIDTH, PalletState, PlacedBox
 from pallet_suite.physics.world import placed_physics, release_pose
 from pallet_suite.scenario import Scenario
 

@@ -52,4 +52,4 @@ class PalletArena(Arena):
         tc = self.table_center
         self.worldbody.append(ET.Element("geom", name="buffer_table", type="box",
                                          size=_vec([th[0], th[1], tc[2] / 2]), pos=_vec([tc[0], tc[1], tc[2] / 2]),
-                                         friction=top["friction"], rgba="0.35 0.35 0.4 1", group="1"))
+                                         friction=PALLET_FRICTION, rgba="0.35 0.35 0.4 1", group="1"))
