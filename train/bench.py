@@ -17,7 +17,7 @@ from train.agent import AgentConfig
 from train.online_mask import OnlineMaskConfig
 from train.run import RunConfig, TrainingRun
 
-STEPS, N_STEPS = 192, 64
+STEPS, N_STEPS = 128, 64
 
 
 def _one(seed: int) -> dict[str, float]:

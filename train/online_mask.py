@@ -55,12 +55,14 @@ class OnlineMaskConfig:
     capacity: int = DEFAULT_CAPACITY
     min_batches: int = 24
 
-    def epochs_for(self, train_records: int) -> int:
-        """Epochs for this update: `epochs`, more while the dataset is small, so that every update takes
-        at least `min_batches` gradient steps (a random mask that allows nothing must be corrected fast,
-        or every early episode ends infeasible on its first box and few states get recorded)."""
-        per_epoch = min(self.max_batches, math.ceil(train_records / self.batch_size))
-        return max(self.epochs, math.ceil(self.min_batches / max(per_epoch, 1)))
+    def schedule_for(self, train_records: int) -> tuple[int, int]:
+        """(epochs, batch size) for this update: at least two batches per epoch (the one-cycle schedule
+        needs them) and, while the dataset is small, more epochs, so that every update takes at least
+        `min_batches` gradient steps (a random mask that allows nothing must be corrected fast, or every
+        early episode ends infeasible on its first box and few states get recorded)."""
+        batch_size = max(1, min(self.batch_size, train_records // 2))
+        per_epoch = min(self.max_batches, math.ceil(train_records / batch_size))
+        return max(self.epochs, math.ceil(self.min_batches / per_epoch)), batch_size
 
 
 class MaskVecEnv(VecEnvWrapper):
@@ -183,9 +185,10 @@ class OnlineMask:
         self.dataset.extend(self.label(queries))
         labelled = time.perf_counter()
         scores = {"iou": float("nan"), "precision": float("nan"), "recall": float("nan")}
-        if self.dataset.split("train") and self.dataset.split("val"):
-            epochs = self.config.epochs_for(len(self.dataset.split("train")))
-            config = TrainConfig(batch_size=self.config.batch_size, lr=self.config.lr,
+        train_records = len(self.dataset.split("train"))
+        if train_records >= 2 and self.dataset.split("val"):
+            epochs, batch_size = self.config.schedule_for(train_records)
+            config = TrainConfig(batch_size=batch_size, lr=self.config.lr,
                                  max_batches=self.config.max_batches, patience=epochs, seed=self.seed + self.updates)
             with contextlib.redirect_stdout(io.StringIO()):  # train_mask writes a line per epoch
                 result = train_mask(self.model, self.dataset, epochs, config, self.encoding,

@@ -1,11 +1,12 @@
 """PolicyPlanner: loads run and checkpoint folders, plans feasible placements, rejects bad checkpoints."""
 import shutil
 
-import numpy as np
 import pytest
 
 from pallet_suite.errors import CheckpointError
 from pallet_suite.masks.geometric import HeuristicMask
+from pallet_suite.pallet import PalletState
+from pallet_suite.planners.base import PlanningState
 from pallet_suite.planners.rollout import run_episode
 from pallet_suite.scenario import load_scenario
 from train.agent import AgentConfig
@@ -30,8 +31,6 @@ def test_plans_cells_the_heuristic_mask_allows(run_dir, quick):
     assert episode.length >= 1
     heuristic = HeuristicMask()
     for state in episode.frames[:-1]:
-        from pallet_suite.planners.base import PlanningState
-
         buffer = tuple(planner.scenario.box_types[:quick.buffer_size])
         placement = planner.plan(PlanningState(state, buffer))
         allowed = heuristic.feasible(state, buffer[placement.slot], placement.orientation)
@@ -43,11 +42,8 @@ def test_checkpoint_folder_alone_is_a_planner(run_dir, tmp_path, quick):
     copy = tmp_path / "bundled"
     shutil.copytree(latest_checkpoint(run_dir), copy)
     a, b = PolicyPlanner.load(run_dir), PolicyPlanner.load(copy)
-    state = run_episode(quick, a, seed=1, mask="heuristic").seed
-    assert state == 1
-    from pallet_suite.pallet import PalletState
-    from pallet_suite.planners.base import PlanningState
-
+    assert run_episode(quick, a, seed=1, mask="heuristic").reward == run_episode(quick, b, seed=1,
+                                                                                 mask="heuristic").reward
     planning = PlanningState(PalletState(quick), tuple(quick.box_types[:2]))
     assert a.plan(planning) == b.plan(planning)
 
@@ -62,4 +58,3 @@ def test_bad_checkpoints_raise_checkpoint_error(run_dir, tmp_path, paper):
     (broken / "policy.zip").write_bytes(b"not a zip")
     with pytest.raises(CheckpointError):
         PolicyPlanner.load(broken)
-    assert np.isfinite(1.0)

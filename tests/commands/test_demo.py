@@ -1,0 +1,45 @@
+"""`pallet demo`: runs a trained planner with physics verification, prints metrics, writes the picture."""
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from pallet_suite.cli import main
+from pallet_suite.commands.demo import CHECKPOINTS_DIR
+from train.agent import AgentConfig
+from train.run import RunConfig, TrainingRun
+
+
+def test_demo_with_a_run_folder_prints_metrics_and_draws(tmp_path, quick):
+    out = tmp_path / "run"
+    config = RunConfig(scenario=quick.to_dict(), steps=32, mask="online", envs=1,
+                       agent=AgentConfig(n_steps=32, batch_size=32, n_epochs=1))
+    TrainingRun.open(out, config, resume=False).train(progress=False)
+    picture = tmp_path / "pallet.png"
+    result = CliRunner().invoke(main, ["demo", "--preset", "quick", "--checkpoint", str(out), "--episodes", "2",
+                                       "--out", str(picture), "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert report["episodes"] == 2 and len(report["episodes_detail"]) == 2
+    assert 0.0 <= report["space_utilization"] <= quick.max_reachable_utilization + 1e-9
+    assert picture.stat().st_size > 5_000
+
+
+def test_missing_bundled_checkpoint_is_one_clear_line():
+    result = CliRunner().invoke(main, ["demo", "--preset", "quick"])
+    assert result.exit_code == 2
+    assert "no bundled checkpoint for preset 'quick'" in result.output
+
+
+@pytest.mark.parametrize("preset", ["paper", "real"])
+def test_bundled_checkpoints_exist_and_are_small(preset):
+    folder = CHECKPOINTS_DIR / preset
+    assert (folder / "policy.zip").is_file() and (folder / "config.json").is_file()
+    assert sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()) < 5_000_000
+
+
+def test_bundled_real_planner_demo_runs(tmp_path):
+    picture = tmp_path / "real.png"
+    result = CliRunner().invoke(main, ["demo", "--preset", "real", "--episodes", "1", "--out", str(picture)])
+    assert result.exit_code == 0, result.output
+    assert "space_utilization" in result.output and picture.is_file()
