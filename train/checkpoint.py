@@ -130,3 +130,17 @@ def read_csv(path: Path) -> list[dict]:
         return []
     with open(path, newline="") as handle:
         return list(csv.DictReader(handle))
+
+
+PLANNER_FILES = (CONFIG_FILE, POLICY_FILE, STATE_FILE, "mask.pt", "mask.json")
+
+
+def export_planner(run_dir: str | Path, dest: str | Path) -> Path:
+    """Copy what a planner needs from a run's latest checkpoint into `dest` (no dataset, optimiser or
+    normaliser: those only matter for training), e.g. to bundle it under assets/checkpoints/."""
+    source, dest = latest_checkpoint(run_dir), Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in PLANNER_FILES:
+        if (source / name).is_file():
+            shutil.copy2(source / name, dest / name)
+    return dest

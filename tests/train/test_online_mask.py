@@ -67,7 +67,8 @@ def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
     from pallet_suite.labelling.states import mid_episode_queries
 
     queries = mid_episode_queries(quick, 12, seed=2)
-    online = OnlineMask(quick, OnlineMaskConfig(epochs=2, max_batches=2, batch_size=8, label_workers=1), seed=0)
+    config = OnlineMaskConfig(epochs=2, max_batches=2, batch_size=8, label_workers=1, min_batches=2)
+    online = OnlineMask(quick, config, seed=0)
     before = [p.detach().clone() for p in online.model.parameters()]
     try:
         metrics = online.update(queries)

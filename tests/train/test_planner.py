@@ -58,3 +58,12 @@ def test_bad_checkpoints_raise_checkpoint_error(run_dir, tmp_path, paper):
     (broken / "policy.zip").write_bytes(b"not a zip")
     with pytest.raises(CheckpointError):
         PolicyPlanner.load(broken)
+
+
+def test_exported_planner_is_small_and_plans_the_same(run_dir, tmp_path, quick):
+    from train.checkpoint import export_planner
+
+    dest = export_planner(run_dir, tmp_path / "export")
+    assert not (dest / "vecnormalize.pkl").exists()
+    planning = PlanningState(PalletState(quick), tuple(quick.box_types[:2]))
+    assert PolicyPlanner.load(dest).plan(planning) == PolicyPlanner.load(run_dir).plan(planning)
