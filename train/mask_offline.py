@@ -7,16 +7,21 @@ record to a shard folder. Record i depends only on (seed, i), so runs resume and
 """
 from __future__ import annotations
 
+import json
 import multiprocessing
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from pallet_suite.labelling.dataset import Record, ShardWriter
+from pallet_suite.labelling.dataset import Record, ShardWriter, read_records
 from pallet_suite.labelling.labeller import Labeller
 from pallet_suite.labelling.states import Query, random_play
+from pallet_suite.masks.learned import Encoding, new_model
 from pallet_suite.scenario import Scenario
+from train.mask_dataset import MaskDataset
+from train.mask_plots import plot_curves, plot_size_curve, write_history
+from train.mask_training import TrainConfig, evaluate, train_mask
 
 _LABELLER: Labeller | None = None
 
@@ -60,18 +65,10 @@ def generate(scenario: Scenario, out: str | Path, count: int, seed: int = 0, wor
 
 
 def size_curve(source: str | Path, sizes: list[int], out: str | Path, epochs: int = 30,
-               config: "TrainConfig | None" = None, widths: tuple[int, ...] | None = None) -> list[dict]:
+               config: TrainConfig | None = None, widths: tuple[int, ...] | None = None) -> list[dict]:
     """Train one model per dataset size (the first N labelled records) and score each on one common
     validation set (the validation split of all records); writes size_curve.{json,png} and one run
     folder per size under `out`."""
-    import json
-
-    from pallet_suite.labelling.dataset import read_records
-    from pallet_suite.masks.learned import Encoding, new_model
-    from train.mask_dataset import MaskDataset
-    from train.mask_plots import plot_curves, plot_size_curve, write_history
-    from train.mask_training import TrainConfig, evaluate, train_mask
-
     config = config or TrainConfig()
     out = Path(out)
     scenario, records = read_records(source)
