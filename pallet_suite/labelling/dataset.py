@@ -10,14 +10,13 @@ and then moved into place with os.replace: a crash leaves either the whole shard
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
+from pallet_suite.atomic import atomic_write
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.states import Query
@@ -86,18 +85,7 @@ def write_shard(path: str | Path, scenario: Scenario, records: Sequence[Record])
     }
     if all(r.label is not None for r in records):
         arrays["label"] = np.stack([np.asarray(r.label, dtype=bool) for r in records])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda handle: np.savez_compressed(handle, **arrays), suffix=".npz")
 
 
 def read_shard(path: str | Path, scenario: Scenario | None = None) -> tuple[Scenario, list[Record]]:

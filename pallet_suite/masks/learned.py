@@ -27,8 +27,6 @@ Checkpoints are a plain state dict (`mask.pt`, read with `weights_only=True`) be
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Sequence
@@ -37,6 +35,7 @@ import numpy as np
 import torch
 from numpy.lib.stride_tricks import sliding_window_view
 
+from pallet_suite.atomic import atomic_write
 from pallet_suite.boxes import Box
 from pallet_suite.errors import CheckpointError
 from pallet_suite.masks.base import MaskProvider
@@ -140,19 +139,6 @@ def _files(path: str | Path) -> tuple[Path, Path]:
     return folder / (path.name if path.suffix == ".pt" else WEIGHTS_FILE), folder / CONFIG_FILE
 
 
-def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def save_checkpoint(path: str | Path, model: MaskUNet, encoding: Encoding, threshold: float = 0.5,
                     extra: dict | None = None) -> Path:
     """Write weights (plain state dict) and JSON config into folder `path`, each file atomically."""
@@ -162,8 +148,8 @@ def save_checkpoint(path: str | Path, model: MaskUNet, encoding: Encoding, thres
             "encoding": {**asdict(encoding), "grid": list(encoding.grid)}, "threshold": threshold,
             **(extra or {})}
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
-    _atomic_write(weights, lambda handle: torch.save(state, handle))
-    _atomic_write(config, lambda handle: handle.write(json.dumps(meta, indent=2).encode()))
+    atomic_write(weights, lambda handle: torch.save(state, handle))
+    atomic_write(config, lambda handle: handle.write(json.dumps(meta, indent=2).encode()))
     return weights.parent
 
 
