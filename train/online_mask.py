@@ -208,11 +208,12 @@ class OnlineMask:
             self.dataset.save(folder / DATASET_FILE)
 
     def load(self, folder: str | Path) -> None:
-        """Restore what `save` wrote (weights in place, so providers that hold the model see them)."""
+        """Restore what `save` wrote: the saved network (its own widths, whatever today's default), the
+        optimiser over it and the dataset; `provider` keeps serving, now with the restored network."""
         folder = Path(folder)
         model, _, meta = load_checkpoint(folder, self.scenario)
-        self.model.load_state_dict(model.state_dict())
-        self.model.eval()
+        self.model = self.provider.model = model.eval()
+        self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=self.config.lr, weight_decay=1e-5)
         self.updates = int(meta.get("updates", 0))
         if (folder / OPTIMIZER_FILE).is_file():
             self.optimizer.load_state_dict(torch.load(folder / OPTIMIZER_FILE, weights_only=True))
