@@ -43,11 +43,12 @@ def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, labels: Sequence[
             raise PalletError(f"{folder}: not a training run with logged updates (updates.csv)")
         runs.append((labels[i] if labels else folder.name, rows))
     fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.4), dpi=100)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, (key, title) in zip(axes, PANELS):
-        for label, rows in runs:
+        for i, (label, rows) in enumerate(runs):  # one colour per run in every panel
             xs, ys = _series(rows, key)
             if xs:
-                ax.plot(xs, ys, label=label, linewidth=1.4)
+                ax.plot(xs, ys, label=label, linewidth=1.4, color=colours[i % len(colours)])
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("env steps")
         ax.set_ylim(0, 1)
