@@ -17,6 +17,7 @@ checkpoint folder on its own is a complete planner (what `assets/checkpoints/<pr
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import shutil
@@ -24,6 +25,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Sequence
 
+from pallet_suite.atomic import atomic_write
 from pallet_suite.errors import CheckpointError
 
 CONFIG_FILE = "config.json"
@@ -35,16 +37,7 @@ STATE_FILE = "state.json"
 
 def write_json(path: Path, data: dict) -> None:
     """Write JSON atomically (temporary file in the same folder, then os.replace)."""
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as handle:
-            json.dump(data, handle, indent=2)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda handle: handle.write(json.dumps(data, indent=2).encode()))
 
 
 def read_json(path: Path) -> dict:
@@ -116,12 +109,11 @@ class CsvLog:
         with open(path, newline="") as handle:
             reader = csv.DictReader(handle)
             columns, rows = reader.fieldnames or [], [r for r in reader if int(float(r["timesteps"])) <= timesteps]
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-        with os.fdopen(fd, "w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=columns)
-            writer.writeheader()
-            writer.writerows(rows)
-        os.replace(tmp, path)
+        text = io.StringIO(newline="")
+        writer = csv.DictWriter(text, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write(path, lambda handle: handle.write(text.getvalue().encode()))
 
 
 def read_csv(path: Path) -> list[dict]:
