@@ -6,10 +6,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from pallet_suite.boxes import ORIENTATIONS, Z_ONLY_ORIENTATIONS, Box, expand_catalog
 from pallet_suite.errors import PalletError, ScenarioError
+from pallet_suite.yaml_files import read_yaml
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
 SCENARIO_DIR = ASSETS_DIR / "scenarios"
@@ -128,12 +127,7 @@ def load_scenario(preset: str | None = None, path: str | Path | None = None) -> 
             raise ScenarioError(f"unknown preset '{preset}' (known: {', '.join(preset_names())})")
     else:
         file = Path(path)
-        if not file.is_file():
-            raise ScenarioError(f"scenario file not found: {file}")
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{file}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(file, ScenarioError, "scenario file")
     try:
         return parse_scenario(data, source=str(file))
     except ScenarioError as exc:

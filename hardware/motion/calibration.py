@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from hardware.errors import CalibrationError
 from pallet_suite.scenario import ASSETS_DIR
+from pallet_suite.yaml_files import read_yaml
 
 DEFAULT_CALIBRATION = ASSETS_DIR / "calibration" / "cell.yaml"
 
@@ -138,12 +138,7 @@ def _frame(data: Any, path: str) -> Frame2D:
 def load_calibration(path: str | Path | None = None) -> Calibration:
     """Read and validate a cell calibration file (the bundled one by default)."""
     file = Path(path) if path is not None else DEFAULT_CALIBRATION
-    if not file.is_file():
-        raise CalibrationError(f"calibration file not found: {file}")
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as exc:
-        raise CalibrationError(f"{file}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(file, CalibrationError, "calibration file")
     home = _numbers(data, "robot.home")
     limits = np.radians(_numbers(data, "robot.joint_limits_deg", (len(home), 2)))
     if np.any(limits[:, 0] >= limits[:, 1]) or np.any(home < limits[:, 0]) or np.any(home > limits[:, 1]):

@@ -5,12 +5,11 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from hardware.errors import TagError
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
 from pallet_suite.scenario import ASSETS_DIR, Scenario
+from pallet_suite.yaml_files import read_yaml
 
 DEFAULT_REGISTRY = ASSETS_DIR / "tags" / "registry.yaml"
 
@@ -47,12 +46,7 @@ class TagRegistry:
 def load_registry(path: str | Path | None = None) -> TagRegistry:
     """Read and validate a tag registry file (the bundled one by default)."""
     file = Path(path) if path is not None else DEFAULT_REGISTRY
-    if not file.is_file():
-        raise TagError(f"tag registry not found: {file}")
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as exc:
-        raise TagError(f"{file}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(file, TagError, "tag registry")
     if not isinstance(data, dict) or not isinstance(data.get("tags"), dict) or not data["tags"]:
         raise TagError(f"{file}: needs a non-empty 'tags' mapping of id -> box")
     size = data.get("tag_size_m")
