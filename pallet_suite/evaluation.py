@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Iterator
 
@@ -86,7 +87,8 @@ def run_episodes(scenario: Scenario, planner: Planner, episodes: int, seed: int 
         _init_worker(*args)
         yield from map(_episode, seeds)
         return
-    context = multiprocessing.get_context("fork")
+    # torch's thread pools do not survive fork (the child hangs), so a torch planner gets spawned workers.
+    context = multiprocessing.get_context("spawn" if "torch" in sys.modules else "fork")
     with ProcessPoolExecutor(min(workers, episodes), mp_context=context, initializer=_init_worker,
                              initargs=args) as pool:
         yield from pool.map(_episode, seeds)

@@ -13,8 +13,9 @@ from pallet_suite.commands.options import planner_options, resolve_planner, scen
 @scenario_options(default="paper")
 @click.option("--episodes", default=100, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=int, help="Episode i uses seed + i.")
-@click.option("--mask", "mask_name", default="heuristic", show_default=True,
-              help="Env mask provider: none, heuristic, physics, learned.")
+@click.option("--mask", "mask_name", default=None,
+              help="Env mask provider: none, heuristic, physics, learned (default: the checkpoint's own "
+                   "mask, else heuristic).")
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(1), help="Parallel processes.")
 @click.option("--render", type=click.Path(dir_okay=False), default=None,
               help="Write the first episode as an animated .gif or a .png contact sheet.")
@@ -24,15 +25,19 @@ def evaluate(planner_name, checkpoint, scenario, episodes, seed, mask_name, work
     from pallet_suite.evaluation import evaluate as run_evaluation
     from pallet_suite.masks.registry import make_mask
 
-    make_mask(mask_name, scenario, checkpoint, seed)  # fail fast on a bad --mask, before workers start
     planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
+    # A trained planner is judged with the mask it was trained with; its run folder holds the weights.
+    mask_name = mask_name or getattr(planner, "mask_name", "heuristic")
+    mask_checkpoint = getattr(planner, "folder", None) if mask_name == "learned" else None
+    make_mask(mask_name, scenario, mask_checkpoint, seed)  # fail fast on a bad --mask, before workers start
+    env_kwargs = {"mask_checkpoint": mask_checkpoint} if mask_checkpoint else None
     summary, _ = run_evaluation(scenario, planner, episodes, seed=seed, mask=mask_name, workers=workers,
-                                progress=not as_json)
+                                progress=not as_json, env_kwargs=env_kwargs)
     if render:
         from pallet_suite.envs.animation import write_episode
         from pallet_suite.planners.rollout import run_episode
 
-        episode = run_episode(scenario, planner, seed, mask=mask_name, record=True)
+        episode = run_episode(scenario, planner, seed, mask=mask_name, record=True, **(env_kwargs or {}))
         write_episode(episode.frames, render)
     if as_json:
         click.echo(json.dumps(summary, indent=2))

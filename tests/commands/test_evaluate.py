@@ -35,3 +35,19 @@ def test_eval_bad_input_is_one_line_and_exit_2():
         result = runner.invoke(main, ["eval", "--episodes", "1", *args])
         assert result.exit_code == 2, (args, result.output)
         assert result.output.strip().count("\n") == 0 and "Traceback" not in result.output
+
+
+def test_bundled_checkpoint_evaluates_with_its_own_learned_mask_in_parallel():
+    """A trained planner is judged with its run's mask weights, and torch survives the worker pool."""
+    import subprocess
+    import sys
+
+    def table(workers):
+        out = subprocess.run([sys.executable, "-m", "pallet_suite.cli", "eval", "--checkpoint", "assets/checkpoints/real",
+                              "--preset", "real", "--episodes", "2", "--workers", str(workers), "--json"],
+                             capture_output=True, text=True, timeout=240, check=True).stdout
+        return json.loads(out)
+
+    serial, parallel = table(1), table(2)
+    assert serial == parallel
+    assert serial["infeasible_rate"] < 1.0 and serial["space_utilization"] > 0.2
