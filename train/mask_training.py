@@ -213,8 +213,9 @@ def train_mask(model: MaskUNet, dataset: MaskDataset, epochs: int, config: Train
                                scores["recall"], float(optimizer.param_groups[0]["lr"]),
                                time.perf_counter() - started)
         result.history.append(metrics)
-        bar.write(f"epoch {epoch}: train loss {metrics.train_loss:.4f}  val loss {metrics.val_loss:.4f}  "
-                  f"IoU {metrics.iou:.4f}  precision {metrics.precision:.4f}  recall {metrics.recall:.4f}")
+        if progress:
+            bar.write(f"epoch {epoch}: train loss {metrics.train_loss:.4f}  val loss {metrics.val_loss:.4f}  "
+                      f"IoU {metrics.iou:.4f}  precision {metrics.precision:.4f}  recall {metrics.recall:.4f}")
         if on_epoch is not None:
             on_epoch(metrics)
         if metrics.iou > best_iou + config.min_delta or best_state is None:

@@ -17,8 +17,6 @@ involved anywhere.
 """
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import time
 from dataclasses import dataclass
@@ -190,9 +188,8 @@ class OnlineMask:
             epochs, batch_size = self.config.schedule_for(train_records)
             config = TrainConfig(batch_size=batch_size, lr=self.config.lr,
                                  max_batches=self.config.max_batches, patience=epochs, seed=self.seed + self.updates)
-            with contextlib.redirect_stdout(io.StringIO()):  # train_mask writes a line per epoch
-                result = train_mask(self.model, self.dataset, epochs, config, self.encoding,
-                                    optimizer=self.optimizer, progress=False)
+            result = train_mask(self.model, self.dataset, epochs, config, self.encoding,
+                                optimizer=self.optimizer, progress=False)
             scores = {k: getattr(result.best, k) for k in scores}
         self.model.eval()
         self.updates += 1
