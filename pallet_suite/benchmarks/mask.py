@@ -10,8 +10,7 @@ import time
 
 import numpy as np
 
-from pallet_suite.boxes import BoxSequence
-from pallet_suite.pallet import PalletState
+from pallet_suite.random_piles import random_grid_pile
 from pallet_suite.scenario import Scenario, load_scenario
 
 BATCH = 16
@@ -21,14 +20,7 @@ def _requests(scenario: Scenario, count: int, rng: np.random.Generator) -> list:
     """`count` (state, box, orientation) requests from grid-only random play of 5-25 boxes."""
     out = []
     for _ in range(count):
-        state = PalletState(scenario)
-        sequence = BoxSequence(scenario.boxes, scenario.buffer_size, rng)
-        for _ in range(int(rng.integers(5, 26))):
-            box = sequence.take(0)
-            orientation = int(rng.choice(scenario.orientations))
-            cells = np.argwhere(state.feasible_space(state.extent(box, orientation)))
-            if len(cells):
-                state.place(box, orientation, *map(int, cells[rng.integers(len(cells))]))
+        state, sequence = random_grid_pile(scenario, int(rng.integers(5, 26)), rng)
         out.append((state, sequence.buffer[0], int(rng.choice(scenario.orientations))))
     return out
 

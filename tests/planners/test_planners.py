@@ -8,17 +8,6 @@ from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.planners.base import PlanningState
 from pallet_suite.planners.registry import PLANNERS, make_planner
 from pallet_suite.planners.rollout import run_episode
-from pallet_suite.scenario import load_scenario
-
-
-@pytest.fixture(scope="module")
-def paper():
-    return load_scenario(preset="paper")
-
-
-@pytest.fixture(scope="module")
-def quick():
-    return load_scenario(preset="quick")
 
 
 def test_unknown_planner_is_a_pallet_error(paper):

@@ -3,12 +3,12 @@ import numpy as np
 import pytest
 import torch
 
-from pallet_suite.boxes import BoxSequence
 from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.states import Query
 from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.masks.learned import Encoding, make_learned_mask, new_model
 from pallet_suite.pallet import PalletState
+from pallet_suite.random_piles import random_grid_pile
 from train.mask_dataset import MaskDataset
 from train.mask_training import TrainConfig, evaluate, mask_loss, train_mask
 
@@ -19,14 +19,7 @@ def geometric_records(scenario, count, seed=0):
     rule = HeuristicMask()
     out = []
     for i in range(count):
-        state = PalletState(scenario)
-        sequence = BoxSequence(scenario.boxes, scenario.buffer_size, rng)
-        for _ in range(int(rng.integers(0, 5))):
-            box = sequence.take(0)
-            orientation = int(rng.choice(scenario.orientations))
-            cells = np.argwhere(state.feasible_space(state.extent(box, orientation)))
-            if len(cells):
-                state.place(box, orientation, *map(int, cells[rng.integers(len(cells))]))
+        state, sequence = random_grid_pile(scenario, int(rng.integers(0, 5)), rng)
         box, orientation = sequence.buffer[0], int(rng.choice(scenario.orientations))
         out.append(Record(i, Query(state, box, orientation, i), rule.feasible(state, box, orientation)))
     return out
@@ -104,7 +97,6 @@ def test_mask_train_command_writes_the_run_folder(quick, tmp_path):
 def test_symmetry_matches_encoding_the_mirrored_pile(quick, mirror, transpose):
     """Augmenting an encoded pile gives exactly the encoding (and label) of the mirrored pile."""
     from pallet_suite.boxes import Box
-
     from train.mask_training import symmetry
 
     length, width, _ = quick.grid_shape
