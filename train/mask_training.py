@@ -4,8 +4,9 @@ The loss covers only cells where the box fits the pallet (the provider applies t
 itself, so those cells need no learning): BCE, plus optionally a soft Dice term
 (`dice_weight`), which weighs the few feasible cells of a crowded pallet as much as the many of an
 empty one. Validation reports IoU, precision and recall of the thresholded, geometry-restricted
-map, pooled over all cells of the validation records (the paper's IoU). The learning rate follows
-a cosine schedule over the call's epochs; training stops early when validation IoU has not risen
+map, pooled over all cells of the validation records (the paper's IoU), optionally only the newest
+`max_val_records` of them (online learning caps it so validation does not grow with the FIFO).
+The learning rate follows a cosine schedule over the call's epochs; training stops early when validation IoU has not risen
 by `min_delta` for `patience` epochs, and the best weights are restored (and, with `checkpoint`,
 written atomically each time they improve).
 
@@ -45,6 +46,7 @@ class TrainConfig:
     max_batches: int | None = None  # per epoch; None = one pass over the training split
     augment: bool = True            # random mirror / transpose of each training sample
     eval_batch_size: int = 64
+    max_val_records: int | None = None  # validate on the newest this many; None = the whole split
     seed: int = 0
 
 
@@ -177,6 +179,8 @@ def train_mask(model: MaskUNet, dataset: MaskDataset, epochs: int, config: Train
         raise PalletError(f"epochs must be at least 1, got {epochs}")
     encoding = encoding or Encoding.for_scenario(dataset.scenario)
     train, val = dataset.split("train"), dataset.split("val")
+    if config.max_val_records is not None:
+        val = val[-config.max_val_records:]
     if not train or not val:
         raise PalletError(f"need training and validation records, have {len(train)} and {len(val)} "
                           f"(at least {5} labelled records)")

@@ -12,8 +12,16 @@ one batched pass. The cost is a 25 x 25 bool map per env per step through the pi
 `OnlineMask` owns the network, the FIFO dataset, the optimiser and the labelling farm. `update`
 takes the queries the envs recorded during the rollout (the paper's recording policy, applied in
 `train.envs.TrainEnv`), labels them with the physics farm, appends them to the dataset, trains a
-few epochs (at least `min_batches` gradient steps) and returns the validation scores. The network starts random and no heuristic is
-involved anywhere.
+fixed number of samples (`samples_per_update`, drawn as epochs over the training split) and returns
+the validation scores on the newest `val_records` validation records. The network starts random and
+no heuristic is involved anywhere.
+
+Why a sample budget rather than "N epochs": the dataset grows by ~20 records per rollout while a
+gradient step on 32 maps costs ~0.9 s on one core, so epochs over a growing FIFO made mask training
+three quarters of the wall clock (48 batches per update once the dataset passed 500 records). A
+fixed budget keeps each update's cost constant and still trains each new record many times over
+its life in the FIFO; while the dataset is tiny it means many small-batch epochs, which is what a
+random mask that allows nothing needs to be corrected fast.
 """
 from __future__ import annotations
 
@@ -27,6 +35,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.farm import LabelFarm
 from pallet_suite.labelling.states import Query
@@ -43,24 +52,28 @@ OPTIMIZER_FILE = "optimizer.pt"
 
 @dataclass(frozen=True)
 class OnlineMaskConfig:
-    """How the mask learns during training: epochs per update, batches per epoch, farm size, FIFO size."""
+    """How the mask learns during training: samples per update, batch size, validation size, farm and FIFO size."""
 
-    epochs: int = 3
-    max_batches: int = 16
+    samples_per_update: int = 384
     batch_size: int = 32
     lr: float = 3e-3
     label_workers: int = 2
     capacity: int = DEFAULT_CAPACITY
-    min_batches: int = 24
+    val_records: int = 512
 
-    def schedule_for(self, train_records: int) -> tuple[int, int]:
-        """(epochs, batch size) for this update: at least two batches per epoch (the one-cycle schedule
-        needs them) and, while the dataset is small, more epochs, so that every update takes at least
-        `min_batches` gradient steps (a random mask that allows nothing must be corrected fast, or every
-        early episode ends infeasible on its first box and few states get recorded)."""
+    def __post_init__(self) -> None:
+        for name in ("samples_per_update", "batch_size", "label_workers", "val_records"):
+            if getattr(self, name) < 1:
+                raise PalletError(f"online mask {name} must be positive, got {getattr(self, name)}")
+
+    def schedule_for(self, train_records: int) -> tuple[int, int, int]:
+        """(epochs, batch size, batches per epoch) that spend `samples_per_update` samples: batches of at
+        most half the training split (the one-cycle schedule needs two per epoch), epochs that are whole
+        passes over the split except the last, which the budget cuts short."""
         batch_size = max(1, min(self.batch_size, train_records // 2))
-        per_epoch = min(self.max_batches, math.ceil(train_records / batch_size))
-        return max(self.epochs, math.ceil(self.min_batches / per_epoch)), batch_size
+        steps = max(2, math.ceil(self.samples_per_update / batch_size))
+        per_epoch = min(steps, max(2, train_records // batch_size))
+        return math.ceil(steps / per_epoch), batch_size, per_epoch
 
 
 class MaskVecEnv(VecEnvWrapper):
@@ -185,9 +198,9 @@ class OnlineMask:
         scores = {"iou": float("nan"), "precision": float("nan"), "recall": float("nan")}
         train_records = len(self.dataset.split("train"))
         if train_records >= 2 and self.dataset.split("val"):
-            epochs, batch_size = self.config.schedule_for(train_records)
-            config = TrainConfig(batch_size=batch_size, lr=self.config.lr,
-                                 max_batches=self.config.max_batches, patience=epochs, seed=self.seed + self.updates)
+            epochs, batch_size, per_epoch = self.config.schedule_for(train_records)
+            config = TrainConfig(batch_size=batch_size, lr=self.config.lr, max_batches=per_epoch, patience=epochs,
+                                 max_val_records=self.config.val_records, seed=self.seed + self.updates)
             result = train_mask(self.model, self.dataset, epochs, config, self.encoding,
                                 optimizer=self.optimizer, progress=False)
             scores = {k: getattr(result.best, k) for k in scores}

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -74,8 +74,16 @@ class RunConfig:
     @classmethod
     def from_dict(cls, data: dict) -> "RunConfig":
         data = dict(data)
-        data["agent"] = AgentConfig(**data.get("agent", {}))
-        data["online"] = OnlineMaskConfig(**data.get("online", {}))
+        for key, kind in (("agent", AgentConfig), ("online", OnlineMaskConfig)):
+            given = data.get(key, {})
+            unknown = sorted(set(given) - {f.name for f in fields(kind)})
+            if unknown:
+                raise PalletError(f"run config '{key}' has settings this version does not know: "
+                                  f"{', '.join(unknown)} (written by an older pallet_suite?)")
+            data[key] = kind(**given)
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise PalletError(f"run config has settings this version does not know: {', '.join(unknown)}")
         return cls(**data)
 
 

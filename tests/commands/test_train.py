@@ -13,7 +13,7 @@ from click.testing import CliRunner
 
 from pallet_suite.cli import main
 
-TINY = ["--preset", "quick", "--envs", "1", "--n-steps", "32", "--label-workers", "1", "--mask-epochs", "1"]
+TINY = ["--preset", "quick", "--envs", "1", "--n-steps", "32", "--label-workers", "1", "--mask-samples", "16"]
 
 
 def _rows(path: Path) -> list[dict]:
@@ -73,3 +73,14 @@ def test_refuses_to_overwrite_and_bad_inputs(tmp_path):
     assert result.exit_code == 2 and "nothing to resume" in result.output
     result = runner.invoke(main, ["plot", str(tmp_path / "new"), "--out", str(tmp_path / "f.png")])
     assert result.exit_code == 2
+
+
+def test_resume_refuses_settings_it_does_not_know(tmp_path):
+    out = tmp_path / "old"
+    result = CliRunner().invoke(main, ["train", *TINY, "--steps", "1", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    config = json.loads((out / "config.json").read_text())
+    config["online"]["min_batches"] = 24  # a setting of an older version
+    (out / "config.json").write_text(json.dumps(config))
+    result = CliRunner().invoke(main, ["train", "--out", str(out), "--resume", "--steps", "64"])
+    assert result.exit_code == 2 and "min_batches" in result.output

@@ -122,3 +122,17 @@ def test_symmetry_matches_encoding_the_mirrored_pile(quick, mirror, transpose):
                        mirror, transpose)
     assert torch.equal(x, torch.from_numpy(x1))
     assert np.array_equal(t.numpy().astype(bool), label1) and np.array_equal(f.numpy(), f1)
+
+
+def test_validation_can_be_capped_to_the_newest_records(quick):
+    dataset = MaskDataset(quick)
+    dataset.extend(geometric_records(quick, 40))
+    encoding = Encoding.for_scenario(quick)
+    model = new_model(encoding, seed=2)
+    with torch.no_grad():
+        model.head.bias.fill_(50.0)  # every fitting cell feasible: IoU is the feasible share, which varies
+    config = TrainConfig(batch_size=8, lr=0.0, max_batches=1, max_val_records=3, augment=False)
+    result = train_mask(model, dataset, 1, config, encoding, progress=False)
+    newest = evaluate(model, encoding, dataset.split("val")[-3:])
+    whole = evaluate(model, encoding, dataset.split("val"))
+    assert result.best.iou == pytest.approx(newest["iou"]) and newest["iou"] != pytest.approx(whole["iou"])

@@ -1,8 +1,10 @@
 """Online mask learning: observation decoding, batched main-process inference, recording, labelled updates."""
 import numpy as np
+import pytest
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from pallet_suite.errors import PalletError
 from pallet_suite.labelling.labeller import Labeller
 from pallet_suite.masks.learned import make_learned_mask
 from train.envs import EnvSpec
@@ -62,12 +64,27 @@ def test_main_process_maps_equal_the_mask_on_the_real_state(quick):
     assert recorded > 0
 
 
+@pytest.mark.parametrize("train_records", [2, 3, 9, 40, 800, 12_000])
+def test_schedule_spends_the_sample_budget(train_records):
+    config = OnlineMaskConfig(samples_per_update=384, batch_size=32)
+    epochs, batch_size, per_epoch = config.schedule_for(train_records)
+    assert 1 <= batch_size <= max(1, train_records // 2) and per_epoch >= 2
+    assert epochs * per_epoch * batch_size >= 384 > (epochs - 1) * per_epoch * batch_size
+    if train_records >= 2 * 384:
+        assert (epochs, batch_size, per_epoch) == (1, 32, 12)  # one partial pass: cost independent of size
+
+
+def test_bad_config_is_refused():
+    with pytest.raises(PalletError, match="samples_per_update"):
+        OnlineMaskConfig(samples_per_update=0)
+
+
 def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
     env = _played_env(quick, steps=2)
     from pallet_suite.labelling.states import mid_episode_queries
 
     queries = mid_episode_queries(quick, 12, seed=2)
-    config = OnlineMaskConfig(epochs=2, max_batches=2, batch_size=8, label_workers=1, min_batches=2)
+    config = OnlineMaskConfig(samples_per_update=16, batch_size=8, label_workers=1)
     online = OnlineMask(quick, config, seed=0)
     before = [p.detach().clone() for p in online.model.parameters()]
     try:

@@ -25,11 +25,12 @@ from pallet_suite.commands.options import scenario_options
 @click.option("--n-steps", default=128, show_default=True, type=click.IntRange(8), help="Rollout steps per env.")
 @click.option("--record-prob", default=0.1, show_default=True, type=click.FloatRange(0, 1),
               help="Probability of recording a non-unstable step for mask labelling.")
-@click.option("--mask-epochs", default=3, show_default=True, type=click.IntRange(1), help="Mask epochs per update.")
+@click.option("--mask-samples", default=384, show_default=True, type=click.IntRange(1),
+              help="Samples the mask trains on at each policy update.")
 @click.option("--label-workers", default=2, show_default=True, type=click.IntRange(1))
 @click.option("--json", "as_json", is_flag=True, help="Print the last update's metrics as JSON.")
 def train(scenario, steps, out, resume, seed, mask_name, selection, placement, masking, envs, n_steps, record_prob,
-          mask_epochs, label_workers, as_json) -> None:
+          mask_samples, label_workers, as_json) -> None:
     """Train a planner; on --resume the settings come from the run folder and only --steps applies."""
     import torch
 
@@ -42,7 +43,7 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
         scenario=scenario.to_dict(), steps=steps, seed=seed, mask=mask_name, selection=selection,
         placement=placement, masking=masking, envs=envs, record_probability=record_prob,
         agent=AgentConfig(n_steps=n_steps, batch_size=min(128, n_steps * envs)),
-        online=OnlineMaskConfig(epochs=mask_epochs, label_workers=label_workers))
+        online=OnlineMaskConfig(samples_per_update=mask_samples, label_workers=label_workers))
     run = TrainingRun.open(out, config, resume, steps)
     last = run.train(progress=not as_json)
     if as_json:
