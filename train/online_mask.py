@@ -66,6 +66,22 @@ class OnlineMaskConfig:
             if getattr(self, name) < 1:
                 raise PalletError(f"online mask {name} must be positive, got {getattr(self, name)}")
 
+    @staticmethod
+    def migrate(settings: dict) -> dict:
+        """Settings written before the sample budget (epochs x batches per epoch, whole-split validation)
+        in today's terms: the samples one such update spent once the dataset was large, and validation
+        on the whole split. Other settings pass through unchanged."""
+        legacy = {"epochs", "max_batches", "min_batches"}
+        if not legacy & set(settings):
+            return dict(settings)
+        out = {k: v for k, v in settings.items() if k not in legacy}
+        batch_size = int(settings.get("batch_size", 32))
+        per_update = max(int(settings.get("epochs", 3)) * int(settings.get("max_batches", 16)),
+                         int(settings.get("min_batches", 0)))
+        out.setdefault("samples_per_update", per_update * batch_size)
+        out.setdefault("val_records", int(settings.get("capacity", DEFAULT_CAPACITY)))
+        return out
+
     def schedule_for(self, train_records: int) -> tuple[int, int, int]:
         """(epochs, batch size, batches per epoch) that spend `samples_per_update` samples: batches of at
         most half the training split (the one-cycle schedule needs two per epoch), epochs that are whole

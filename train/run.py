@@ -74,12 +74,13 @@ class RunConfig:
     @classmethod
     def from_dict(cls, data: dict) -> "RunConfig":
         data = dict(data)
+        data["online"] = OnlineMaskConfig.migrate(data.get("online", {}))
         for key, kind in (("agent", AgentConfig), ("online", OnlineMaskConfig)):
             given = data.get(key, {})
             unknown = sorted(set(given) - {f.name for f in fields(kind)})
             if unknown:
                 raise PalletError(f"run config '{key}' has settings this version does not know: "
-                                  f"{', '.join(unknown)} (written by an older pallet_suite?)")
+                                  f"{', '.join(unknown)} (written by another pallet_suite version?)")
             data[key] = kind(**given)
         unknown = sorted(set(data) - {f.name for f in fields(cls)})
         if unknown:

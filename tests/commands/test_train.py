@@ -80,7 +80,7 @@ def test_resume_refuses_settings_it_does_not_know(tmp_path):
     result = CliRunner().invoke(main, ["train", *TINY, "--steps", "1", "--out", str(out)])
     assert result.exit_code == 0, result.output
     config = json.loads((out / "config.json").read_text())
-    config["online"]["min_batches"] = 24  # a setting of an older version
+    config["online"]["warp_factor"] = 9
     (out / "config.json").write_text(json.dumps(config))
     result = CliRunner().invoke(main, ["train", "--out", str(out), "--resume", "--steps", "64"])
-    assert result.exit_code == 2 and "min_batches" in result.output
+    assert result.exit_code == 2 and "warp_factor" in result.output

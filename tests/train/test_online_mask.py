@@ -74,6 +74,14 @@ def test_schedule_spends_the_sample_budget(train_records):
         assert (epochs, batch_size, per_epoch) == (1, 32, 12)  # one partial pass: cost independent of size
 
 
+def test_settings_from_before_the_sample_budget_migrate():
+    old = {"epochs": 3, "max_batches": 16, "batch_size": 32, "lr": 0.003, "label_workers": 1,
+           "capacity": 16000, "min_batches": 24}
+    config = OnlineMaskConfig(**OnlineMaskConfig.migrate(old))
+    assert config.samples_per_update == 3 * 16 * 32 and config.val_records == 16000 and config.label_workers == 1
+    assert OnlineMaskConfig.migrate({"samples_per_update": 7}) == {"samples_per_update": 7}
+
+
 def test_bad_config_is_refused():
     with pytest.raises(PalletError, match="samples_per_update"):
         OnlineMaskConfig(samples_per_update=0)
