@@ -21,6 +21,11 @@ def box_colour(density: float, rigidity: float, max_density: float, max_rigidity
     return (0.95 - 0.45 * hardness, 0.8 - 0.45 * weight, 0.55 - 0.35 * hardness, 1.0)
 
 
+def caption(state: PalletState, title: str | None = None) -> str:
+    """The picture's title: the caller's, else the box count and utilisation."""
+    return title or f"{len(state.placed)} boxes, utilisation {state.utilization:.2f}"
+
+
 def draw_pallet(ax, state: PalletState, highlight: int | None = None, title: str | None = None) -> None:
     """Draw the placed boxes of `state` on a 3D matplotlib axis (grid units)."""
     scenario = state.scenario
@@ -38,7 +43,7 @@ def draw_pallet(ax, state: PalletState, highlight: int | None = None, title: str
     ax.set_xlabel(f"x ({scenario.unit})")
     ax.set_ylabel(f"y ({scenario.unit})")
     ax.view_init(elev=28, azim=-58)
-    ax.set_title(title or f"{len(state.placed)} boxes, utilisation {state.utilization:.2f}")
+    ax.set_title(caption(state, title))
 
 
 def _colours(state: PalletState, highlight: int | None) -> list[tuple]:
@@ -94,7 +99,7 @@ def render_pallet(state: PalletState, path: str | Path, highlight: int | None = 
     """Write a PNG of the pallet (highlight: index of a box drawn red, e.g. the one that collapsed).
 
     MuJoCo's offscreen renderer draws the settled pile; where no GL context can be made, a
-    matplotlib drawing of the grid is written instead.
+    matplotlib drawing of the grid is written instead. Either way the picture carries its caption.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -102,20 +107,23 @@ def render_pallet(state: PalletState, path: str | Path, highlight: int | None = 
         image = render_mujoco(state, highlight=highlight)
     except Exception:  # no EGL/OSMesa context on this machine: fall back to a plot
         image = None
-    if image is not None:
-        import imageio.v3 as iio
-
-        iio.imwrite(path, image)
-        return path
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(6, 5), dpi=110)
-    ax = fig.add_subplot(projection="3d")
-    draw_pallet(ax, state, highlight, title)
-    fig.tight_layout()
+    if image is not None:
+        height, width = image.shape[:2]
+        fig = plt.figure(figsize=(width / 100, height / 100 + 0.4), dpi=100)
+        ax = fig.add_axes((0.0, 0.0, 1.0, height / (height + 40)))
+        ax.imshow(image)
+        ax.set_axis_off()
+        fig.suptitle(caption(state, title), y=0.99, va="top")
+    else:
+        fig = plt.figure(figsize=(6, 5), dpi=110)
+        ax = fig.add_subplot(projection="3d")
+        draw_pallet(ax, state, highlight, title)
+        fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
