@@ -12,7 +12,8 @@ one batched pass. The cost is a 25 x 25 bool map per env per step through the pi
 `OnlineMask` owns the network, the FIFO dataset, the optimiser and the labelling farm. `update`
 takes the queries the envs recorded during the rollout (the paper's recording policy, applied in
 `train.envs.TrainEnv`), labels them with the physics farm, appends them to the dataset, trains a
-fixed number of samples (`samples_per_update`, drawn as epochs over the training split) and returns
+fixed number of samples (`samples_per_update`, drawn as epochs over the training split, at most
+`max_passes` passes while the split is small) and returns
 the validation scores on the newest `val_records` validation records. The network starts random and
 no heuristic is involved anywhere.
 
@@ -20,8 +21,8 @@ Why a sample budget rather than "N epochs": the dataset grows by ~20 records per
 gradient step on 32 maps costs ~0.9 s on one core, so epochs over a growing FIFO made mask training
 three quarters of the wall clock (48 batches per update once the dataset passed 500 records). A
 fixed budget keeps each update's cost constant and still trains each new record many times over
-its life in the FIFO; while the dataset is tiny it means many small-batch epochs, which is what a
-random mask that allows nothing needs to be corrected fast.
+its life in the FIFO; while the dataset is tiny it means `max_passes` small-batch epochs (24
+gradient steps), which is what a random mask that allows nothing needs to be corrected fast.
 """
 from __future__ import annotations
 
@@ -60,9 +61,10 @@ class OnlineMaskConfig:
     label_workers: int = 2
     capacity: int = DEFAULT_CAPACITY
     val_records: int = 512
+    max_passes: int = 12
 
     def __post_init__(self) -> None:
-        for name in ("samples_per_update", "batch_size", "label_workers", "val_records"):
+        for name in ("samples_per_update", "batch_size", "label_workers", "val_records", "max_passes"):
             if getattr(self, name) < 1:
                 raise PalletError(f"online mask {name} must be positive, got {getattr(self, name)}")
 
@@ -83,11 +85,13 @@ class OnlineMaskConfig:
         return out
 
     def schedule_for(self, train_records: int) -> tuple[int, int, int]:
-        """(epochs, batch size, batches per epoch) that spend `samples_per_update` samples: batches of at
-        most half the training split (the one-cycle schedule needs two per epoch), epochs that are whole
-        passes over the split except the last, which the budget cuts short."""
+        """(epochs, batch size, batches per epoch) that spend `samples_per_update` samples, or `max_passes`
+        passes over a training split too small for that: batches of at most half the split (the
+        one-cycle schedule needs two per epoch), epochs that are whole passes over the split except
+        the last, which the budget cuts short."""
         batch_size = max(1, min(self.batch_size, train_records // 2))
-        steps = max(2, math.ceil(self.samples_per_update / batch_size))
+        samples = min(self.samples_per_update, self.max_passes * train_records)
+        steps = max(2, math.ceil(samples / batch_size))
         per_epoch = min(steps, max(2, train_records // batch_size))
         return math.ceil(steps / per_epoch), batch_size, per_epoch
 

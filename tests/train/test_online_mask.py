@@ -66,10 +66,11 @@ def test_main_process_maps_equal_the_mask_on_the_real_state(quick):
 
 @pytest.mark.parametrize("train_records", [2, 3, 9, 40, 800, 12_000])
 def test_schedule_spends_the_sample_budget(train_records):
-    config = OnlineMaskConfig(samples_per_update=384, batch_size=32)
+    config = OnlineMaskConfig(samples_per_update=384, batch_size=32, max_passes=12)
     epochs, batch_size, per_epoch = config.schedule_for(train_records)
+    budget = min(384, 12 * train_records)
     assert 1 <= batch_size <= max(1, train_records // 2) and per_epoch >= 2
-    assert epochs * per_epoch * batch_size >= 384 > (epochs - 1) * per_epoch * batch_size
+    assert epochs * per_epoch * batch_size >= budget > (epochs - 1) * per_epoch * batch_size
     if train_records >= 2 * 384:
         assert (epochs, batch_size, per_epoch) == (1, 32, 12)  # one partial pass: cost independent of size
 
