@@ -6,9 +6,9 @@ itself, so those cells need no learning): BCE, plus optionally a soft Dice term
 empty one. Validation reports IoU, precision and recall of the thresholded, geometry-restricted
 map, pooled over all cells of the validation records (the paper's IoU), optionally only the newest
 `max_val_records` of them (online learning caps it so validation does not grow with the FIFO).
-The learning rate follows a cosine schedule over the call's epochs; training stops early when validation IoU has not risen
-by `min_delta` for `patience` epochs, and the best weights are restored (and, with `checkpoint`,
-written atomically each time they improve).
+The learning rate follows a cosine schedule over the call's epochs; training stops early when
+validation IoU has not risen by `min_delta` for `patience` epochs, and the best weights are
+restored (and, with `checkpoint`, written atomically each time they improve).
 
 `train_mask` is what online mask learning calls at every policy update, with the same optimizer
 each time if it passes one.

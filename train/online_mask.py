@@ -11,11 +11,10 @@ one batched pass. The cost is a 25 x 25 bool map per env per step through the pi
 
 `OnlineMask` owns the network, the FIFO dataset, the optimiser and the labelling farm. `update`
 takes the queries the envs recorded during the rollout (the paper's recording policy, applied in
-`train.envs.TrainEnv`), labels them with the physics farm, appends them to the dataset, trains a
+`train.envs.TrainEnv`), labels them with the physics farm, appends them to the dataset, trains on a
 fixed number of samples (`samples_per_update`, drawn as epochs over the training split, at most
-`max_passes` passes while the split is small) and returns
-the validation scores on the newest `val_records` validation records. The network starts random and
-no heuristic is involved anywhere.
+`max_passes` passes while the split is small) and returns the validation scores on the newest
+`val_records` validation records. The network starts random and no heuristic is involved anywhere.
 
 Why a sample budget rather than "N epochs": the dataset grows by ~20 records per rollout while a
 gradient step on 32 maps costs ~0.9 s on one core, so epochs over a growing FIFO made mask training
@@ -53,7 +52,7 @@ OPTIMIZER_FILE = "optimizer.pt"
 
 @dataclass(frozen=True)
 class OnlineMaskConfig:
-    """How the mask learns during training: samples per update, batch size, validation size, farm and FIFO size."""
+    """How the mask learns during training: sample budget per update, batches, validation, farm, FIFO."""
 
     samples_per_update: int = 384
     batch_size: int = 32
