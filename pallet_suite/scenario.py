@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,13 @@ class Noise:
 
     xy_std: float
     yaw_std_deg: float
+
+    @property
+    def exact(self) -> bool:
+        return self.xy_std == 0 and self.yaw_std_deg == 0
+
+
+EXACT = Noise(0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -67,6 +74,18 @@ class Scenario:
     friction: float = 0.5
     empty_slot_penalty: float = -1.0
     source: str = ""
+    execution_noise: Noise = EXACT
+
+    def with_execution_noise(self, on: bool | None) -> "Scenario":
+        """This scenario with execution noise switched on or off (None: as the file says).
+
+        On means the file's `execution_noise`, or the labelling noise when the file sets none.
+        """
+        if on is None:
+            return self
+        if not on:
+            return replace(self, execution_noise=EXACT)
+        return self if not self.execution_noise.exact else replace(self, execution_noise=self.noise)
 
     @property
     def grid_shape(self) -> tuple[int, int, int]:
@@ -103,6 +122,8 @@ class Scenario:
             "buffer_size": self.buffer_size, "orientations": list(self.orientations),
             "boxes": [{**box.to_dict(), "count": count} for box, count in self.catalog],
             "noise": {"xy_std": self.noise.xy_std, "yaw_std_deg": self.noise.yaw_std_deg},
+            "execution_noise": {"xy_std": self.execution_noise.xy_std,
+                                "yaw_std_deg": self.execution_noise.yaw_std_deg},
             "stability": {"drift": self.thresholds.drift, "tilt_deg": self.thresholds.tilt_deg,
                           "sink": self.thresholds.sink},
             "physics": {"friction": self.friction,
@@ -222,9 +243,8 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
             raise ScenarioError(f"field '{where}.size' = {list(size)} does not fit the pallet in any allowed orientation")
         catalog.append((box, count))
 
-    noise_data = _get(data, "noise", "", {})
-    noise = Noise(_number(_get(noise_data, "xy_std", "noise", 0.0), "noise.xy_std", allow_zero=True),
-                  _number(_get(noise_data, "yaw_std_deg", "noise", 0.0), "noise.yaw_std_deg", allow_zero=True))
+    noise = _noise(data, "noise")
+    execution_noise = _noise(data, "execution_noise")
     stability = _get(data, "stability", "")
     thresholds = Thresholds(_number(_get(stability, "drift", "stability"), "stability.drift"),
                             _number(_get(stability, "tilt_deg", "stability"), "stability.tilt_deg"),
@@ -248,7 +268,15 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
     return Scenario(name=name, unit=unit, pallet_size=(length, width), max_height=max_height,
                     resolution=resolution, buffer_size=buffer_size, orientations=orientations,
                     catalog=tuple(catalog), noise=noise, thresholds=thresholds, crush=crush,
-                    friction=friction, empty_slot_penalty=float(penalty), source=source)
+                    friction=friction, empty_slot_penalty=float(penalty), source=source,
+                    execution_noise=execution_noise)
+
+
+def _noise(data: dict, key: str) -> Noise:
+    """A noise block (`noise`: labelling; `execution_noise`: executed placements), zero when absent."""
+    block = _get(data, key, "", {})
+    return Noise(_number(_get(block, "xy_std", key, 0.0), f"{key}.xy_std", allow_zero=True),
+                 _number(_get(block, "yaw_std_deg", key, 0.0), f"{key}.yaw_std_deg", allow_zero=True))
 
 
 def _fits(size: tuple[float, float, float], space: tuple[float, float, float]) -> bool:

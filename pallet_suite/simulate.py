@@ -41,14 +41,14 @@ def simulate_plan(scenario: Scenario, steps: list[PlanStep], noise_seed: int | N
                   oracle: StabilityOracle | None = None) -> SimulationReport:
     """Place the plan's boxes one by one, judging each with physics; stop at the first collapse.
 
-    With `noise_seed`, each release gets the scenario's placement noise from that seed.
+    With `noise_seed`, each release gets the scenario's execution noise from that seed.
     """
     oracle = oracle or StabilityOracle(scenario)
     rng = np.random.default_rng(noise_seed) if noise_seed is not None else None
     report = SimulationReport(PalletState(scenario))
     for index, step in enumerate(steps):
         placed = _candidate(report.state, step, index)
-        verdict = oracle.judge(report.state, placed, rng)
+        verdict = oracle.judge(report.state, placed, rng, scenario.execution_noise)
         report.steps.append({"index": index, "stable": verdict.stable,
                              "z": placed.cell[2] * scenario.resolution,
                              "drift": round(verdict.drift, 4), "tilt_deg": round(verdict.tilt_deg, 3),

@@ -12,6 +12,9 @@ boxes:
   - {size: [8, 6, 6], density: 5000, rigidity: 3, count: 10}
 # Placement noise used when labelling: x-y ~ N(0, 0.05 in), yaw ~ N(0, 5 deg).
 noise: {xy_std: 0.05, yaw_std_deg: 5}
+# Executed placements are exact, as in the paper's experiments and its released code; turn noise on
+# with `execution_noise: {...}` here or `--execution-noise` on the command line (which then uses the
+# labelling noise above).
 # Verdict thresholds per box, against its reference (placed or last settled) pose.
 # drift: x-y displacement (in); tilt_deg: tilt of its vertical axis; sink: drop of its top
 # relative to the tops it rests on (in).

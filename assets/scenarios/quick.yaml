@@ -11,6 +11,7 @@ boxes:
   - {size: [6, 6, 4], density: 5000, rigidity: 3, count: 2}
   - {size: [6, 4, 4], density: 5000, rigidity: 3, count: 1}
 noise: {xy_std: 0.05, yaw_std_deg: 5}
+# Executed placements are exact unless `execution_noise` is set or `--execution-noise` is given.
 stability: {drift: 0.75, tilt_deg: 8, sink: 0.5}
 physics:
   friction: 0.5

@@ -17,6 +17,10 @@ boxes:
   - {size: [12, 8, 8], density: 200, rigidity: 0.7, count: 1}   # soft
   - {size: [12, 12, 4], density: 150, rigidity: 0.6, count: 1}  # soft, flat
 noise: {xy_std: 0.05, yaw_std_deg: 5}
+# A real cell places with error: the camera-calibrated suction cell reaches a planned pose within
+# 2 mm / 0.5 deg at the flange (the hardware dry run), and a carton hanging from a suction cup swings
+# and slips by about as much again, so x-y 0.08 in (2 mm) and yaw 1 deg (two-sigma ~4 mm / 2 deg).
+execution_noise: {xy_std: 0.08, yaw_std_deg: 1.0}
 stability: {drift: 0.75, tilt_deg: 8, sink: 0.5}
 physics:
   friction: 0.5

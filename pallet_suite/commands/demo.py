@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from pallet_suite.commands.options import scenario_options
+from pallet_suite.commands.options import execution_noise_option, scenario_options
 from pallet_suite.scenario import ASSETS_DIR
 
 CHECKPOINTS_DIR = ASSETS_DIR / "checkpoints"
@@ -33,6 +33,7 @@ def bundled_checkpoint(preset: str) -> Path:
 
 @click.command()
 @scenario_options(default="paper")
+@execution_noise_option
 @click.option("--checkpoint", type=click.Path(), default=None, help="Planner folder (default: the bundled one).")
 @click.option("--episodes", default=3, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=int, help="Episode i uses seed + i.")

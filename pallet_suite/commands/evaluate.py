@@ -5,12 +5,13 @@ import json
 
 import click
 
-from pallet_suite.commands.options import planner_options, resolve_planner, scenario_options
+from pallet_suite.commands.options import execution_noise_option, planner_options, resolve_planner, scenario_options
 
 
 @click.command()
 @planner_options
 @scenario_options(default="paper")
+@execution_noise_option
 @click.option("--episodes", default=100, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=int, help="Episode i uses seed + i.")
 @click.option("--mask", "mask_name", default=None,

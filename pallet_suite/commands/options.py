@@ -26,6 +26,22 @@ def scenario_options(default: str = "paper") -> Callable:
     return decorate
 
 
+def execution_noise_option(func: Callable) -> Callable:
+    """Adds --execution-noise / --exact-execution; goes under `scenario_options` and adjusts its scenario.
+
+    Neither flag: the scenario file decides (exact on `paper` and `quick`, a real cell's error on
+    `real`). --execution-noise without a setting in the file uses the file's labelling noise.
+    """
+
+    @click.option("--execution-noise/--exact-execution", "execution_noise", default=None,
+                  help="Executed placements with placement noise, or exactly (default: as the scenario says).")
+    @functools.wraps(func)
+    def wrapper(*args, scenario: Scenario, execution_noise: bool | None, **kwargs):
+        return func(*args, scenario=scenario.with_execution_noise(execution_noise), **kwargs)
+
+    return wrapper
+
+
 def planner_options(func: Callable) -> Callable:
     """Adds --planner NAME and --checkpoint DIR (exclusive); see `resolve_planner`."""
     func = click.option("--checkpoint", type=click.Path(), default=None,

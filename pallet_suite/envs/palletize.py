@@ -10,7 +10,9 @@ Action: MultiDiscrete([N, O, L, W]) = (buffer slot, index into `scenario.orienta
 
 A step asks the mask provider for the box's L x W feasible map, moves (x, y) to the nearest
 feasible cell (ties broken with the env's seeded RNG), drops the box there and lets the stability
-oracle judge it (with the scenario's placement noise unless `noise=False`). Reward is
+oracle judge it. Placements are executed exactly unless the scenario sets `execution_noise` or
+`execution_noise=True` is passed (then each drop gets that noise, limited by the neighbours as a
+robot's placement is; see `pallet_suite.physics.world.release_pose`). Reward is
 stable * V_box / V_pallet. Choosing an empty slot earns `empty_slot_penalty` (the scenario's, -1 in
 the presets) and, only with `end_on_empty_slot=True`, ends the episode with reason "empty_slot".
 Episodes end with "infeasible" (no feasible cell), "unstable" (the oracle's verdict) or "success"
@@ -55,18 +57,18 @@ class PalletEnv(gym.Env):
                  mask: str | MaskProvider = "none", mask_checkpoint: str | Path | None = None,
                  seed: int | None = None, max_steps: int | None = None,
                  empty_slot_penalty: float | None = None, end_on_empty_slot: bool = False,
-                 selection: str = "policy", placement: str = "policy", noise: bool = True) -> None:
+                 selection: str = "policy", placement: str = "policy",
+                 execution_noise: bool | None = None) -> None:
         if selection not in CHOICES or placement not in CHOICES:
             raise PalletError(f"selection and placement must be one of {CHOICES}, got {selection!r}, {placement!r}")
-        self.scenario = _resolve(preset, scenario)
+        self.scenario = _resolve(preset, scenario).with_execution_noise(execution_noise)
         sc = self.scenario
         self.mask = mask if isinstance(mask, MaskProvider) else make_mask(mask, sc, mask_checkpoint, seed or 0)
         self.max_steps = max_steps if max_steps is not None else 2 * len(sc.boxes)
         if self.max_steps < 1:
             raise PalletError(f"max_steps must be positive, got {self.max_steps}")
         self.empty_slot_penalty = sc.empty_slot_penalty if empty_slot_penalty is None else float(empty_slot_penalty)
-        self.end_on_empty_slot, self.selection, self.placement, self.noise = (
-            end_on_empty_slot, selection, placement, noise)
+        self.end_on_empty_slot, self.selection, self.placement = end_on_empty_slot, selection, placement
         self.oracle = StabilityOracle(sc)
         length, width, height = sc.grid_shape
         n = sc.buffer_size
@@ -109,7 +111,8 @@ class PalletEnv(gym.Env):
         if used is None:
             return self._finish(0.0, "infeasible", True, slot=slot, chosen=(x, y))
         placed = self.state.candidate(box, orientation, *used)
-        verdict = self.oracle.judge(self.state, placed, self.np_random if self.noise else None)
+        noise = self.scenario.execution_noise
+        verdict = self.oracle.judge(self.state, placed, None if noise.exact else self.np_random, noise)
         if not verdict.stable:
             return self._finish(0.0, "unstable", True, slot=slot, chosen=(x, y), used=used, verdict=verdict)
         commit(self.state, placed, verdict)

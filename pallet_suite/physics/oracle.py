@@ -15,7 +15,7 @@ import numpy as np
 from pallet_suite.physics.scene import GAP_M, TIMESTEP, box_body_xml, box_physics, scene_xml
 from pallet_suite.pallet import POSE_WIDTH, PalletState, PlacedBox
 from pallet_suite.physics.world import placed_physics, release_pose
-from pallet_suite.scenario import Scenario
+from pallet_suite.scenario import Noise, Scenario
 
 NEW = -1  # index used for the box being placed
 
@@ -218,9 +218,11 @@ class StabilityOracle:
         free, fixed = affected_sets(state, placed, everything=self.simulate_all)
         return CheckScene(state, placed, free, fixed, self.settle)
 
-    def judge(self, state: PalletState, placed: PlacedBox, rng: np.random.Generator | None = None) -> Verdict:
-        """Verdict for releasing `placed` onto `state`, with the scenario's noise when `rng` is given."""
-        return self.scene(state, placed).run(release_pose(state, placed, rng))
+    def judge(self, state: PalletState, placed: PlacedBox, rng: np.random.Generator | None = None,
+              noise: Noise | None = None) -> Verdict:
+        """Verdict for releasing `placed` onto `state`; with `rng`, under placement noise (`noise`, default
+        the scenario's labelling noise), limited by the neighbours as a robot's placement is."""
+        return self.scene(state, placed).run(release_pose(state, placed, rng, noise))
 
     def place(self, state: PalletState, placed: PlacedBox, rng: np.random.Generator | None = None) -> Verdict:
         """Judge and, if stable, add the box to `state` with every simulated box at its settled pose."""

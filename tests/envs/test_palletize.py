@@ -50,7 +50,7 @@ def test_chosen_cell_is_projected_to_a_feasible_one(quick_env):
 
 
 def test_hard_box_on_soft_box_is_unstable_and_ends():
-    env = PalletEnv(preset="paper", mask="none", noise=False)
+    env = PalletEnv(preset="paper", mask="none", execution_noise=False)
     env.reset(seed=0)
     soft, hard = env.scenario.box_types[1], env.scenario.box_types[2]  # 6x6x6 soft, 6x6x6 hard
     env.sequence._buffer[0], env.sequence._buffer[1] = soft, hard
@@ -106,7 +106,7 @@ def test_seeded_runs_reproduce_exactly():
 
 
 def test_random_selection_and_placement_ablations_override_the_action():
-    env = PalletEnv(preset="quick", mask="heuristic", placement="random", noise=False)
+    env = PalletEnv(preset="quick", mask="heuristic", placement="random", execution_noise=False)
     env.reset(seed=1)
     cells = set()
     for seed in range(6):

@@ -5,11 +5,12 @@ import json
 
 import click
 
-from pallet_suite.commands.options import scenario_options
+from pallet_suite.commands.options import execution_noise_option, scenario_options
 
 
 @click.command()
 @scenario_options(default="paper")
+@execution_noise_option
 @click.option("--steps", required=True, type=click.IntRange(1), help="Total env steps (the target when resuming).")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Run folder (config, logs, checkpoints).")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint.")
