@@ -21,17 +21,15 @@ best-scored one.
 """
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.planners.options import Option, enumerate_options, filled_slots, give_up
-from pallet_suite.planners.rules import bottom_left
+from pallet_suite.planners.features import StepContext, box_strength, cell_terms
 from pallet_suite.scenario import Scenario
 
 
@@ -59,9 +57,7 @@ class GreedyPlanner(Planner):
         self.scenario, self.weights, self.verify, self.samples = scenario, weights, verify, samples
         self.mask = HeuristicMask()
         self.oracle = StabilityOracle(scenario)
-        catalog = scenario.box_types
-        top = max(b.density * b.rigidity for b in catalog)
-        self.strength = {b: b.density * b.rigidity / top for b in catalog}
+        self.strength = box_strength(scenario)
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -78,7 +74,7 @@ class GreedyPlanner(Planner):
 
     def rank(self, state: PlanningState, options: list[Option]) -> list[tuple[float, Option, int, int]]:
         """The best `verify` (score, option, x, y), best first."""
-        context = _Context.of(state, self)
+        context = StepContext.of(state.pallet, self.strength)
         scored = []
         for option in options:
             score = np.where(option.feasible, self.score(state, option, context), -np.inf)
@@ -90,30 +86,16 @@ class GreedyPlanner(Planner):
         scored.sort(key=lambda item: -item[0])
         return scored[:self.verify]
 
-    def score(self, state: PlanningState, option: Option, context: "_Context") -> np.ndarray:
-        """float[L, W] greedy score of each cell for this option."""
-        pallet, w = state.pallet, self.weights
-        length, width, height = pallet.shape
-        lx, ly, lz = option.extent
-        n, m = length - lx + 1, width - ly + 1
-        score = np.full((length, width), -np.inf)
-        if n <= 0 or m <= 0:
-            return score
-        drop = option.drop[:n, :m].astype(np.float64)
-        top = drop + lz
-        under = sliding_window_view(pallet.heightmap, (lx, ly))
-        gap = (drop[:, :, None, None] - under).sum(axis=(2, 3)) / (lx * ly * lz)
-        contact = _side_contact(pallet.heightmap, option.extent, drop, height)
-        headroom = height - top
-        wasted = ((headroom > 0) & (headroom < context.smallest_side)) * headroom / height
+    def score(self, state: PlanningState, option: Option, context: StepContext) -> np.ndarray:
+        """float[L, W] greedy score of each cell for this option (-inf where the footprint leaves the pallet)."""
+        w = self.weights
+        t = cell_terms(state.pallet, option.extent, option.drop, context)
         strength = self.strength.get(option.box, 1.0)
-        on_soft, on_hard = _support_shares(pallet, option.extent, drop, context.hard_rigidity)
-        soft_low = (1.0 - strength) * context.hard_left * np.where(drop == 0, 1.0, on_hard)
-        score[:n, :m] = (w.contact * contact - w.top * top / height - w.gap * gap
-                         - w.bottom_left * bottom_left((length, width))[:n, :m] - w.headroom * wasted
-                         + w.hard * strength * (1 - top / height) - w.soft_low * soft_low
-                         - w.crush * strength * on_soft)
-        return score
+        soft_low = (1.0 - strength) * context.hard_left * np.where(t["floor"] > 0, 1.0, t["on_hard"])
+        score = (w.contact * t["contact"] - w.top * t["top"] - w.gap * t["gap"] - w.bottom_left * t["corner"]
+                 - w.headroom * t["headroom"] + w.hard * strength * (1 - t["top"]) - w.soft_low * soft_low
+                 - w.crush * strength * t["on_soft"])
+        return np.where(option.drop >= 0, score, -np.inf)
 
     def check(self, state: PlanningState, ranked: list[tuple[float, Option, int, int]]) -> Placement:
         """The first candidate that physics keeps well inside the thresholds (see the module docstring)."""
@@ -132,64 +114,6 @@ class GreedyPlanner(Planner):
             return first_stable
         _, option, x, y = ranked[0]
         return option.placement(x, y)
-
-
-@dataclass(frozen=True)
-class _Context:
-    """Per-step facts the score needs: boxes still to come and the catalog's hardness split."""
-
-    smallest_side: float
-    hard_left: float
-    hard_rigidity: float
-
-    @classmethod
-    def of(cls, state: PlanningState, planner: GreedyPlanner) -> "_Context":
-        scenario = state.pallet.scenario
-        placed = Counter(p.box for p in state.pallet.placed)
-        left = Counter({box: count - placed[box] for box, count in scenario.catalog})
-        remaining = [box for box, count in left.items() if count > 0]
-        resolution = scenario.resolution
-        smallest = min((min(b.size) / resolution for b in remaining), default=0.0)
-        hard = [b for b in scenario.box_types if planner.strength[b] >= 0.5]
-        total_hard = sum(count for box, count in scenario.catalog if box in hard)
-        hard_left = sum(left[b] for b in hard) / total_hard if total_hard else 0.0
-        rigidity = min((b.rigidity for b in hard), default=np.inf)
-        return cls(smallest, hard_left, rigidity)
-
-
-def _side_contact(heightmap: np.ndarray, extent: tuple[int, int, int], drop: np.ndarray, height: int) -> np.ndarray:
-    """float[n, m]: share of the box's four side faces touching a wall or a neighbouring stack."""
-    lx, ly, lz = extent
-    padded = np.pad(heightmap, 1, constant_values=height * 4)
-    n, m = drop.shape
-
-    def touch(strips: np.ndarray) -> np.ndarray:
-        # strips: (n, m, k) neighbour heights along one side -> summed touching height per cell.
-        return np.clip(strips - drop[:, :, None], 0, lz).sum(axis=2)
-
-    rows = sliding_window_view(padded, (1, ly))[:, :, 0, :]   # (L+2, W+3-ly, ly)
-    cols = sliding_window_view(padded, (lx, 1))[:, :, :, 0]   # (L+3-lx, W+2, lx)
-    left = touch(rows[0:n, 1:m + 1])
-    right = touch(rows[lx + 1:lx + 1 + n, 1:m + 1])
-    front = touch(cols[1:n + 1, 0:m])
-    back = touch(cols[1:n + 1, ly + 1:ly + 1 + m])
-    return (left + right + front + back) / (2 * (lx + ly) * lz)
-
-
-def _support_shares(pallet, extent: tuple[int, int, int], drop: np.ndarray,
-                    hard_rigidity: float) -> tuple[np.ndarray, np.ndarray]:
-    """(soft share, hard share) of the footprint resting on soft / hard box tops, float[n, m] each."""
-    heightmap = pallet.heightmap
-    columns = np.indices(heightmap.shape)
-    top_rigidity = pallet.voxels[1][columns[0], columns[1], np.clip(heightmap - 1, 0, None)]
-    hard_top = (heightmap > 0) & (top_rigidity >= hard_rigidity)
-    soft_top = (heightmap > 0) & ~hard_top
-    lx, ly, _ = extent
-    touching = sliding_window_view(heightmap, (lx, ly)) == drop[:, :, None, None]
-    area = lx * ly
-    soft = (touching & sliding_window_view(soft_top, (lx, ly))).sum(axis=(2, 3)) / area
-    hard = (touching & sliding_window_view(hard_top, (lx, ly))).sum(axis=(2, 3)) / area
-    return soft, hard
 
 
 class RandomSelectionPlanner(GreedyPlanner):

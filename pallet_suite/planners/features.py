@@ -1,0 +1,127 @@
+"""Per-cell terms of a placement: what the greedy score weighs and what the per-cell policy reads.
+
+For one option (a box in one orientation) every term is an L x W map over the box's minimum
+corner, scaled to about [0, 1] (cells where the footprint leaves the pallet hold 0):
+
+  drop, top          drop height and top of the placed box, over the height limit
+  gap                empty volume trapped under the box, over the box volume
+  contact            share of the box's side faces touching a wall or a neighbouring stack
+  corner             (x + y) / (L + W), packing from one corner
+  headroom           unusable headroom left above: 0 < H - top < the smallest box still to come
+  support            share of the footprint resting on what lies below (1 on the floor)
+  on_soft, on_hard   share of the footprint resting on soft / hard box tops
+  floor              1 where the box rests on the pallet floor
+
+`StepContext` holds the per-step facts the terms need (boxes still to come, the catalog's split
+into hard and soft boxes); `box_strength` is density x rigidity over the catalog's largest.
+"""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from pallet_suite.boxes import Box
+from pallet_suite.pallet import PalletState
+from pallet_suite.planners.rules import bottom_left
+from pallet_suite.scenario import Scenario
+
+TERMS = ("drop", "top", "gap", "contact", "corner", "headroom", "support", "on_soft", "on_hard", "floor")
+
+
+def box_strength(scenario: Scenario) -> dict[Box, float]:
+    """Density x rigidity of each catalog box over the catalog's largest (1 = the strongest box)."""
+    top = max(b.density * b.rigidity for b in scenario.box_types)
+    return {b: b.density * b.rigidity / top for b in scenario.box_types}
+
+
+@dataclass(frozen=True)
+class StepContext:
+    """Per-step facts: smallest side still to come (cells), share of hard boxes still to come, and
+    the rigidity from which a box top counts as hard."""
+
+    smallest_side: float
+    hard_left: float
+    hard_rigidity: float
+
+    @classmethod
+    def of(cls, pallet: PalletState, strength: dict[Box, float]) -> "StepContext":
+        scenario = pallet.scenario
+        placed = Counter(p.box for p in pallet.placed)
+        left = Counter({box: count - placed[box] for box, count in scenario.catalog})
+        remaining = [box for box, count in left.items() if count > 0]
+        smallest = min((min(b.size) / scenario.resolution for b in remaining), default=0.0)
+        hard = [b for b in scenario.box_types if strength[b] >= 0.5]
+        total_hard = sum(count for box, count in scenario.catalog if box in hard)
+        hard_left = sum(left[b] for b in hard) / total_hard if total_hard else 0.0
+        rigidity = min((b.rigidity for b in hard), default=np.inf)
+        return cls(smallest, hard_left, rigidity)
+
+
+def cell_terms(pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarray,
+               context: StepContext) -> dict[str, np.ndarray]:
+    """Every term of `TERMS` as float[L, W] for a footprint `extent` with drop heights `drop`."""
+    length, width, height = pallet.shape
+    lx, ly, lz = extent
+    n, m = length - lx + 1, width - ly + 1
+    out = {name: np.zeros((length, width)) for name in TERMS}
+    if n <= 0 or m <= 0:
+        return out
+    below = drop[:n, :m].astype(np.float64)
+    top = below + lz
+    windows = sliding_window_view(pallet.heightmap, (lx, ly))
+    headroom = height - top
+    on_soft, on_hard = _support_shares(pallet, extent, below, context.hard_rigidity)
+    touching = (windows == below[:, :, None, None]).mean(axis=(2, 3))
+    terms = {
+        "drop": below / height,
+        "top": top / height,
+        "gap": (below[:, :, None, None] - windows).sum(axis=(2, 3)) / (lx * ly * lz),
+        "contact": _side_contact(pallet.heightmap, extent, below, height),
+        "corner": bottom_left((length, width))[:n, :m],
+        "headroom": ((headroom > 0) & (headroom < context.smallest_side)) * headroom / height,
+        "support": np.where(below == 0, 1.0, touching),
+        "on_soft": on_soft,
+        "on_hard": on_hard,
+        "floor": (below == 0).astype(np.float64),
+    }
+    for name, value in terms.items():
+        out[name][:n, :m] = value
+    return out
+
+
+def _side_contact(heightmap: np.ndarray, extent: tuple[int, int, int], drop: np.ndarray, height: int) -> np.ndarray:
+    """float[n, m]: share of the box's four side faces touching a wall or a neighbouring stack."""
+    lx, ly, lz = extent
+    padded = np.pad(heightmap, 1, constant_values=height * 4)
+    n, m = drop.shape
+
+    def touch(strips: np.ndarray) -> np.ndarray:
+        # strips: (n, m, k) neighbour heights along one side -> summed touching height per cell.
+        return np.clip(strips - drop[:, :, None], 0, lz).sum(axis=2)
+
+    rows = sliding_window_view(padded, (1, ly))[:, :, 0, :]   # (L+2, W+3-ly, ly)
+    cols = sliding_window_view(padded, (lx, 1))[:, :, :, 0]   # (L+3-lx, W+2, lx)
+    left = touch(rows[0:n, 1:m + 1])
+    right = touch(rows[lx + 1:lx + 1 + n, 1:m + 1])
+    front = touch(cols[1:n + 1, 0:m])
+    back = touch(cols[1:n + 1, ly + 1:ly + 1 + m])
+    return (left + right + front + back) / (2 * (lx + ly) * lz)
+
+
+def _support_shares(pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarray,
+                    hard_rigidity: float) -> tuple[np.ndarray, np.ndarray]:
+    """(soft share, hard share) of the footprint resting on soft / hard box tops, float[n, m] each."""
+    heightmap = pallet.heightmap
+    columns = np.indices(heightmap.shape)
+    top_rigidity = pallet.voxels[1][columns[0], columns[1], np.clip(heightmap - 1, 0, None)]
+    hard_top = (heightmap > 0) & (top_rigidity >= hard_rigidity)
+    soft_top = (heightmap > 0) & ~hard_top
+    lx, ly, _ = extent
+    touching = sliding_window_view(heightmap, (lx, ly)) == drop[:, :, None, None]
+    area = lx * ly
+    soft = (touching & sliding_window_view(soft_top, (lx, ly))).sum(axis=(2, 3)) / area
+    hard = (touching & sliding_window_view(hard_top, (lx, ly))).sum(axis=(2, 3)) / area
+    return soft, hard
