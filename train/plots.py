@@ -1,8 +1,10 @@
-"""The paper's training figures from run folders' `updates.csv`: validation IoU over timesteps (Fig. 3),
-end-reason frequencies (Fig. 4) and space utilisation (Fig. 5), one line per run.
+"""The paper's training figures from run folders' `updates.csv`, as one 2 x 2 figure: validation IoU
+of the mask (Fig. 3), space utilisation (Fig. 5), infeasible and unstable endings (Fig. 4) and
+successful episodes, over env steps.
 
 Rates and utilisation are the rolling values over the last 100 episodes at each policy update, as
-logged during training; runs without a learned mask have no IoU line.
+logged during training; runs without a learned mask have no IoU line. Each run keeps one colour in
+every panel; in the end-reason panel the line style tells the reason.
 """
 from __future__ import annotations
 
@@ -13,9 +15,15 @@ from typing import Sequence
 from pallet_suite.errors import PalletError
 from train.checkpoint import CONFIG_FILE, read_csv
 
-PANELS = (("mask_iou", "Fig. 3: mask validation IoU"), ("utilization", "Fig. 5: space utilisation"),
-          ("infeasible_rate", "Fig. 4: infeasible endings"), ("unstable_rate", "Fig. 4: unstable endings"),
-          ("success_rate", "Fig. 4: successful episodes"))
+# (title, y label, [(csv column, line style, legend suffix)])
+PANELS = (
+    ("Fig. 3: learned mask quality", "validation IoU (0-1)", [("mask_iou", "-", "")]),
+    ("Fig. 5: space utilisation", "packed volume / pallet volume", [("utilization", "-", "")]),
+    ("Fig. 4: episode end reasons", "fraction of last 100 episodes",
+     [("infeasible_rate", "--", "infeasible"), ("unstable_rate", "-", "unstable")]),
+    ("successful episodes", "fraction of last 100 episodes", [("success_rate", "-", "")]),
+)
+FIGSIZE = (10.0, 7.5)  # inches at 100 dpi: 1000 x 750 px
 
 
 def _series(rows: list[dict], key: str) -> tuple[list[float], list[float]]:
@@ -28,13 +36,7 @@ def _series(rows: list[dict], key: str) -> tuple[list[float], list[float]]:
     return xs, ys
 
 
-def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, labels: Sequence[str] | None = None) -> Path:
-    """Draw the five panels for `run_dirs` into the PNG `out`; PalletError if a folder has no log."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def _load(run_dirs: Sequence[str | Path], labels: Sequence[str] | None) -> list[tuple[str, list[dict]]]:
     runs = []
     for i, folder in enumerate(run_dirs):
         folder = Path(folder)
@@ -42,19 +44,39 @@ def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, labels: Sequence[
         if not (folder / CONFIG_FILE).is_file() or not rows:
             raise PalletError(f"{folder}: not a training run with logged updates (updates.csv)")
         runs.append((labels[i] if labels else folder.name, rows))
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.4), dpi=100)
+    return runs
+
+
+def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, labels: Sequence[str] | None = None) -> Path:
+    """Draw the four panels for `run_dirs` into the PNG `out`; PalletError if a folder has no log."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    runs = _load(run_dirs, labels)
+    fig, axes = plt.subplots(2, 2, figsize=FIGSIZE, dpi=100, sharex=True)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for ax, (key, title) in zip(axes, PANELS):
-        for i, (label, rows) in enumerate(runs):  # one colour per run in every panel
-            xs, ys = _series(rows, key)
-            if xs:
-                ax.plot(xs, ys, label=label, linewidth=1.4, color=colours[i % len(colours)])
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel("env steps")
+    for ax, (title, ylabel, series) in zip(axes.flat, PANELS):
+        for i, (_, rows) in enumerate(runs):  # one colour per run in every panel
+            for key, style, _ in series:
+                xs, ys = _series(rows, key)
+                if xs:
+                    ax.plot(xs, ys, linestyle=style, linewidth=1.5, color=colours[i % len(colours)])
+        ax.set_title(title, fontsize=10)
+        ax.set_ylabel(ylabel)
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3)
-    axes[1].legend(fontsize=7)
-    fig.tight_layout()
+        if len(series) > 1:
+            ax.legend(handles=[Line2D([], [], color="0.3", linestyle=style, label=name) for _, style, name in series],
+                      fontsize=8, loc="upper right")
+    for ax in axes[1]:
+        ax.set_xlabel("env steps (placements tried)")
+    handles = [Line2D([], [], color=colours[i % len(colours)], linewidth=2, label=label)
+               for i, (label, _) in enumerate(runs)]
+    fig.legend(handles=handles, loc="lower center", ncol=min(4, len(runs)), fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, 0.04 + 0.03 * ((len(runs) - 1) // 4), 1, 1))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
