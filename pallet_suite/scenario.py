@@ -8,10 +8,10 @@ from typing import Any
 
 from pallet_suite.boxes import ORIENTATIONS, Z_ONLY_ORIENTATIONS, Box, expand_catalog
 from pallet_suite.errors import PalletError, ScenarioError
+from pallet_suite.resources import ASSETS_DIR, asset  # noqa: F401  (ASSETS_DIR: re-exported for older importers)
 from pallet_suite.yaml_files import read_yaml
 
-ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
-SCENARIO_DIR = ASSETS_DIR / "scenarios"
+SCENARIO_DIR = asset("scenarios")
 UNITS_TO_METRES = {"inch": 0.0254, "m": 1.0, "cm": 0.01, "mm": 0.001}
 
 
