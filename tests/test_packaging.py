@@ -98,3 +98,28 @@ def test_wheel_registers_the_robosuite_task(wheel_venv):
             "print(inspect.getfile(type(env)))")
     task_file = _run(wheel_venv, "python", "-c", make).stdout.splitlines()[-1]
     assert Path(task_file).is_relative_to(wheel_venv)
+
+
+# The README's snippet, run in fresh interpreters after each way a program may meet robosuite first.
+README_SNIPPET = """
+import gymnasium, pallet_suite
+env = gymnasium.make("pallet_suite/Palletize-v0", preset="paper", mask="heuristic")
+import robosuite
+arm = robosuite.make("Palletize", robots="UR5e")
+print(type(arm).__name__)
+"""
+PRELUDES = {
+    # find_spec asks the import hook without loading robosuite (hardware/motion/arm_model.py does this).
+    "find_spec": "import importlib.util\nimportlib.util.find_spec('robosuite')\nimport pallet_suite\n"
+                 "importlib.util.find_spec('robosuite')\n",
+    "robosuite_first": "import robosuite\n",
+    "pallet_suite_first": "",
+}
+
+
+@pytest.mark.parametrize("prelude", sorted(PRELUDES))
+def test_robosuite_registration_survives_any_import_order(prelude):
+    done = subprocess.run([sys.executable, "-c", PRELUDES[prelude] + README_SNIPPET], capture_output=True,
+                          text=True, cwd=REPO, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-1] == "Palletize"

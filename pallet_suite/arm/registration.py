@@ -6,7 +6,10 @@ teleport env and every training worker pay that for nothing, so registration is 
 
 - if robosuite is already imported, the task module is imported now (the class registers itself
   through robosuite's `EnvMeta`);
-- otherwise an import hook waits for the first `import robosuite` and registers right after it.
+- otherwise an import hook waits for robosuite to be loaded and registers right after it.
+
+The hook stays in `sys.meta_path` until robosuite has actually been executed: a bare
+`importlib.util.find_spec("robosuite")` (which asks the hook but loads nothing) must not use it up.
 """
 from __future__ import annotations
 
@@ -23,26 +26,30 @@ def _register_now() -> None:
 
 
 class _RegisterAfterLoad(importlib.abc.Loader):
-    """Wraps robosuite's own loader: executes the module, then registers the task."""
+    """Wraps robosuite's own loader: executes the module, then retires the hook and registers the task."""
 
     def __init__(self, loader: importlib.abc.Loader) -> None:
         self.loader = loader
+
+    def __getattr__(self, name: str):
+        # Everything else (resource readers, get_source, is_package, ...) is robosuite's loader's.
+        return getattr(self.loader, name)
 
     def create_module(self, spec):
         return self.loader.create_module(spec)
 
     def exec_module(self, module) -> None:
         self.loader.exec_module(module)
+        sys.meta_path[:] = [f for f in sys.meta_path if not isinstance(f, _RobosuiteHook)]
         _register_now()
 
 
 class _RobosuiteHook(importlib.abc.MetaPathFinder):
-    """Finds `robosuite` through the normal path machinery and wraps its loader once."""
+    """Finds `robosuite` through the normal path machinery and wraps its loader."""
 
     def find_spec(self, fullname, path, target=None):
         if fullname != "robosuite":
             return None
-        sys.meta_path.remove(self)
         spec = importlib.machinery.PathFinder.find_spec(fullname, path)
         if spec is None or spec.loader is None:
             return None
@@ -51,7 +58,7 @@ class _RobosuiteHook(importlib.abc.MetaPathFinder):
 
 
 def register_robosuite_task() -> None:
-    """Register `Palletize` with robosuite now if it is imported, else right after its first import."""
+    """Register `Palletize` with robosuite now if it is imported, else right after it is first loaded."""
     if "robosuite" in sys.modules:
         _register_now()
     elif importlib.machinery.PathFinder.find_spec("robosuite") is not None and \
