@@ -31,6 +31,7 @@ from train.agent import MASKINGS, AgentConfig, build_agent, load_agent, normaliz
 from train.checkpoint import (CONFIG_FILE, LATEST_FILE, NORMALIZER_FILE, POLICY_FILE, STATE_FILE, CsvLog,
                               latest_checkpoint, read_json, save_checkpoint, write_json)
 from train.envs import EnvSpec, make_vec_env
+from train.lock import RunLock
 from train.online_mask import MaskVecEnv, OnlineMask, OnlineMaskConfig
 
 EPISODE_COLUMNS = ("timesteps", "episode", "reward", "length", "end_reason", "utilization", "placed")
@@ -187,8 +188,11 @@ class TrainingRun:
         if config is None:
             raise PalletError("a new run needs its settings")
         out.mkdir(parents=True, exist_ok=True)
+        lock = RunLock(out).acquire()  # held until `train` ends: a second trainer here refuses
         write_json(out / CONFIG_FILE, config.to_dict())
-        return cls(out, config)
+        run = cls(out, config)
+        run.lock = lock
+        return run
 
     # ---- building ----------------------------------------------------------------------------
     def _build(self):
@@ -258,6 +262,7 @@ class TrainingRun:
             if self.online is not None:
                 self.online.close()
             self.venv.close()
+            self.lock.release()
         return self.updates.rows[-1] if self.updates.rows else {}
 
 
