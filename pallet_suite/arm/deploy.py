@@ -10,38 +10,83 @@ import json
 import statistics
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pallet_suite.arm.quiet import import_robosuite, quiet_robosuite
 from pallet_suite.errors import PalletError, PlacementError
 from pallet_suite.planners.base import Planner, PlanningState
 from pallet_suite.scenario import Scenario
 
 
-def make_env(scenario: Scenario, robot: str, seed: int, video: bool = False):
-    """A headless Palletize env for `scenario` (offscreen camera only when a video is wanted)."""
-    import robosuite
+def controller_config(controller: str | dict | None, robot: str) -> dict | None:
+    """A robosuite composite controller config from a name ("BASIC"), a JSON file path or a dict
+    (None: the task's default), loaded here so a demo file stores the config itself."""
+    if controller is None or isinstance(controller, dict):
+        return controller
+    from robosuite.controllers import load_composite_controller_config
 
-    import pallet_suite.arm.environments.palletize  # noqa: F401  (registers the task)
+    try:
+        return load_composite_controller_config(controller=controller, robot=robot)
+    except Exception as exc:  # robosuite raises bare Exceptions / FileNotFoundError for unknown names
+        raise PalletError(f"cannot load controller {controller!r} for {robot}: {exc}") from None
 
+
+def make_env(scenario: Scenario, robot: str, seed: int, video: bool = False, controller: str | dict | None = None,
+             verbose: bool = False, **task_kwargs):
+    """A headless Palletize env for `scenario` (offscreen camera only when a video is wanted).
+
+    controller: see `controller_config`; task_kwargs go to the task (reward_shaping, ...).
+    """
+    robosuite = import_robosuite(verbose)
     return robosuite.make("Palletize", robots=robot, scenario=scenario.to_dict(), seed=seed,
-                          has_offscreen_renderer=video, use_camera_obs=False)
+                          controller_configs=controller_config(controller, robot),
+                          has_offscreen_renderer=video, use_camera_obs=False, **task_kwargs)
 
 
-def env_info(scenario: Scenario, robot: str, seed: int) -> str:
+def env_info(scenario: Scenario, robot: str, seed: int, controller: dict | None = None) -> str:
     """The JSON robosuite's hdf5 layout stores to rebuild the env (`robosuite.make(env, **info)`)."""
-    return json.dumps({"robots": robot, "scenario": scenario.to_dict(), "seed": seed})
+    info = {"robots": robot, "scenario": scenario.to_dict(), "seed": seed}
+    if controller is not None:
+        info["controller_configs"] = controller
+    return json.dumps(info)
+
+
+@dataclass(frozen=True)
+class VideoSettings:
+    """What a video shows and how big: a camera of the model ("cellview" sees robot, pallet and
+    buffer; robosuite's "frontview", "birdview", ... also exist), frame size and frame rate.
+
+    Frames are taken every `control_freq / fps` control steps, so playback runs in real time.
+    """
+
+    camera: str = "cellview"
+    width: int = 640
+    height: int = 480
+    fps: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not (16 <= self.width <= 1280 and 16 <= self.height <= 960):
+            raise PalletError(f"video size must be within 16x16 and 1280x960, got {self.width}x{self.height}")
+        if self.fps <= 0:
+            raise PalletError(f"video fps must be positive, got {self.fps}")
 
 
 class VideoRecorder:
-    """Writes every `every`-th control step of the arena's `cellview` camera to an mp4 (OpenCV)."""
+    """Writes frames of one camera to an mp4 (OpenCV), one every `control_freq / fps` control steps."""
 
-    def __init__(self, env, path: str, every: int = 4, size: tuple[int, int] = (320, 240)) -> None:
+    def __init__(self, env, path: str, settings: VideoSettings = VideoSettings()) -> None:
         import cv2
 
-        self.env, self.every, self.size = env, every, size
-        self.writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 20.0 / every, size)
+        if settings.camera not in env.sim.model.camera_names:
+            raise PalletError(f"no camera {settings.camera!r} (cameras: {', '.join(env.sim.model.camera_names)})")
+        self.env, self.settings = env, settings
+        self.every = max(1, round(env.control_freq / settings.fps))
+        self.size = (settings.width, settings.height)
+        self.writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), env.control_freq / self.every,
+                                      self.size)
         if not self.writer.isOpened():
             raise PalletError(f"cannot write video to {path}")
         self.count = 0
@@ -50,12 +95,29 @@ class VideoRecorder:
         if self.count % self.every == 0:
             import cv2
 
-            frame = self.env.sim.render(camera_name="cellview", width=self.size[0], height=self.size[1])[::-1]
+            frame = self.env.sim.render(camera_name=self.settings.camera, width=self.size[0],
+                                        height=self.size[1])[::-1]
             self.writer.write(cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_RGB2BGR))
         self.count += 1
 
     def close(self) -> None:
         self.writer.release()
+
+
+class StepProgress:
+    """Shows the executor's phase and control steps on a tqdm bar, and forwards each step to `then`."""
+
+    def __init__(self, bar, executor=None, then=None, every: int = 10) -> None:
+        self.bar, self.executor, self.then, self.every = bar, executor, then, every
+        self.count = 0
+
+    def __call__(self, action=None) -> None:
+        if self.then is not None:
+            self.then(action)
+        self.count += 1
+        if self.count % self.every == 0 and not self.bar.disable:
+            phase = getattr(self.executor, "phase", None)
+            self.bar.set_postfix_str(f"{phase + ', ' if phase else ''}step {self.count}", refresh=False)
 
 
 def _pose_error(achieved: np.ndarray, planned: np.ndarray, unit: float) -> dict:
@@ -70,27 +132,36 @@ def _pose_error(achieved: np.ndarray, planned: np.ndarray, unit: float) -> dict:
 
 def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1, seed: int = 0,
                          robot: str = "UR5e", video: str | None = None, record: str | None = None,
-                         progress: bool = True) -> dict:
-    """Run `episodes` episodes with the arm doing every placement; per-placement report and summary."""
+                         progress: bool = True, controller: str | dict | None = None,
+                         video_settings: VideoSettings = VideoSettings(), verbose: bool = False) -> dict:
+    """Run `episodes` episodes with the arm doing every placement; per-placement report and summary.
+
+    controller: robosuite controller name, JSON file or config (the executor needs OSC_POSE delta
+    arm control); video_settings: camera, size and fps of `video`; verbose: robosuite's own logs.
+    """
     from tqdm import tqdm
 
     from pallet_suite.arm.executor import ArmExecutor
     from pallet_suite.arm.verdict import judge_arm, reference_poses
     from pallet_suite.physics.oracle import StabilityOracle
 
-    env = make_env(scenario, robot, seed, video=video is not None)
+    quiet_robosuite(verbose)
+    controller = controller_config(controller, robot)
+    env = make_env(scenario, robot, seed, video=video is not None, controller=controller, verbose=verbose)
     stepper = env
     if record is not None:
         from robosuite.wrappers import DataCollectionWrapper
 
         raw_dir = tempfile.mkdtemp(prefix="pallet_demo_")
         stepper = DataCollectionWrapper(env, raw_dir)
-    recorder = VideoRecorder(env, video) if video is not None else None
-    executor = ArmExecutor(env, on_step=recorder, stepper=stepper.step)
+    recorder = VideoRecorder(env, video, video_settings) if video is not None else None
+    bar = tqdm(total=episodes * len(scenario.boxes), desc="arm placements", disable=not progress, leave=False)
+    steps = StepProgress(bar, then=recorder)
+    executor = ArmExecutor(env, on_step=steps, stepper=stepper.step)
+    steps.executor = executor
     oracle = StabilityOracle(scenario)
     unit = scenario.metres_per_unit
     placements, episode_ends, seconds = [], [], []
-    bar = tqdm(total=episodes * len(scenario.boxes), desc="arm placements", disable=not progress, leave=False)
     for episode in range(episodes):
         stepper.reset()
         planner.reset(seed + episode)
@@ -137,7 +208,7 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
 
         stepper.close()
         Path(record).mkdir(parents=True, exist_ok=True)
-        gather_demonstrations_as_hdf5(raw_dir, record, env_info(scenario, robot, seed))
+        gather_demonstrations_as_hdf5(raw_dir, record, env_info(scenario, robot, seed, controller))
         demo_path = str(Path(record) / "demo.hdf5")
     if recorder is not None:
         recorder.close()
@@ -153,5 +224,6 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
         "success_rate": sum(e["end_reason"] == "success" for e in episode_ends) / episodes,
         "mean_utilization": float(np.mean([e["utilization"] for e in episode_ends])),
         "demo": demo_path, "video": video,
+        "video_settings": None if video is None else {**video_settings.__dict__, "every_steps": recorder.every},
     }
     return {"summary": summary, "episodes": episode_ends, "placements": placements}

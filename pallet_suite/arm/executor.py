@@ -17,7 +17,6 @@ from pallet_suite.arm.environments.palletize import Palletize
 from pallet_suite.errors import PalletError
 from pallet_suite.pallet import PlacedBox
 from pallet_suite.physics.scene import GAP_M
-from pallet_suite.physics.world import release_pose
 from pallet_suite.planners.base import Placement
 
 # Downward-pointing cup with yaw 0: eef x along world y, y along world x, z down.
@@ -88,9 +87,14 @@ class ArmExecutor:
         """`stepper` replaces `env.step` (e.g. a DataCollectionWrapper's step, to record a demo)."""
         if set(env.scenario.orientations) - {0, 1}:
             raise PalletError("the arm executor turns boxes about z only; use a z_only scenario (e.g. 'real')")
+        arm = env.robots[0].part_controllers["right"]
+        if getattr(arm, "name", None) != "OSC_POSE" or getattr(arm, "input_type", None) != "delta":
+            raise PalletError(f"the arm executor sends OSC_POSE delta actions; the arm controller is "
+                              f"{getattr(arm, 'name', type(arm).__name__)} ({getattr(arm, 'input_type', '?')} input)")
         self.env, self.config, self.on_step = env, config, on_step
         self.stepper = stepper or env.step
         self.steps = 0
+        self.phase: str | None = None   # the phase being executed, for progress displays
         self._robot_geoms = self._geom_ids(env.robots[0].robot_model.contact_geoms)
 
     def _geom_ids(self, names) -> set[int]:
@@ -99,15 +103,11 @@ class ArmExecutor:
 
     # ---- one placement ---------------------------------------------------------------------
     def execute(self, placement: Placement) -> Execution:
-        """Carry out `placement` on the env; PlacementError if it does not fit the pallet."""
+        """Carry out `placement` on the env (it becomes the env's target); PalletError for an empty
+        slot, PlacementError if it does not fit the pallet."""
         env = self.env
-        box = env.buffer[placement.slot] if 0 <= placement.slot < len(env.buffer) else None
-        if box is None:
-            raise PalletError(f"buffer slot {placement.slot} is empty")
-        placed = env.pallet.candidate(box, placement.orientation, *placement.cell)
-        body = env.buffer_bodies[placement.slot]
-        planned = release_pose(env.pallet, placed)
-        planned[2] -= GAP_M
+        placed = env.set_target(placement)
+        body, planned = env.target_body, env.target_pose.copy()
         result = Execution(ok=False, body=body, placed=placed, planned=planned)
         start = self.steps
         try:
@@ -209,6 +209,7 @@ class ArmExecutor:
               contact_ok: bool = False, tol: float | None = None, until: Callable[[], bool] | None = None) -> None:
         """Servo the eef to (target, yaw) within `tol`, or until `until()` holds; ArmFailure otherwise."""
         cfg = self.config
+        self.phase = phase
         tol = cfg.pos_tol if tol is None else tol
         integral = np.zeros(3)
         for _ in range(cfg.phase_steps):
@@ -222,8 +223,9 @@ class ArmExecutor:
                 raise ArmFailure("collision", phase)
         raise ArmFailure("unreachable", phase)
 
-    def _hold(self, grip: bool, steps: int) -> None:
+    def _hold(self, grip: bool, steps: int, phase: str | None = None) -> None:
         env = self.env
+        self.phase = phase or ("grasp" if grip else "release")
         for _ in range(steps):
             action, _, _ = self._action(env.eef_pos, self._eef_yaw(), True, grip)
             action[:6] = 0.0
@@ -233,7 +235,7 @@ class ArmExecutor:
         env, cfg = self.env, self.config
         bodies = list(env.pallet_bodies) + [body]
         for _ in range(cfg.settle_steps):
-            self._hold(False, 1)
+            self._hold(False, 1, "settle")
             qvel = env.sim.data._data.qvel
             if max(np.abs(qvel[env.box_dof_adr[b]:env.box_dof_adr[b] + 3]).max() for b in bodies) \
                     < cfg.calm_speed:

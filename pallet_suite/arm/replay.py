@@ -1,5 +1,8 @@
 """Headless replay of robosuite hdf5 demos (robosuite's own playback script needs a window).
 
+robosuite's stock `robosuite/scripts/playback_demonstrations_from_hdf5.py` also plays these files
+with a window, after `import pallet_suite` (which registers the Palletize task with robosuite).
+
 `states` mode sets every recorded state in turn; `actions` mode restores the first state and
 steps the env with the recorded actions, comparing each resulting state with the recorded one.
 """
@@ -10,21 +13,28 @@ from pathlib import Path
 
 import numpy as np
 
+from pallet_suite.arm.deploy import VideoRecorder, VideoSettings
+from pallet_suite.arm.quiet import import_robosuite
 from pallet_suite.errors import PalletError
 
 
-def replay_demo(path: str | Path, mode: str = "actions", video: str | None = None) -> dict:
-    """Replay every demo in `path`; per demo the largest |replayed - recorded| state difference."""
+def replay_demo(path: str | Path, mode: str = "actions", video: str | None = None,
+                video_settings: VideoSettings = VideoSettings(), progress: bool = False,
+                verbose: bool = False) -> dict:
+    """Replay every demo in `path`; per demo the largest |replayed - recorded| state difference.
+
+    video_settings: camera, size and fps of `video`; progress: a bar over the recorded steps;
+    verbose: robosuite's own logs.
+    """
     if mode not in ("states", "actions"):
         raise PalletError(f"mode must be 'states' or 'actions', got {mode!r}")
     path = Path(path)
     if not path.is_file():
         raise PalletError(f"demo file not found: {path}")
     import h5py
-    import robosuite
+    from tqdm import tqdm
 
-    import pallet_suite.arm.environments.palletize  # noqa: F401  (registers the task)
-    from pallet_suite.arm.deploy import VideoRecorder
+    robosuite = import_robosuite(verbose)
 
     try:
         handle = h5py.File(path, "r")
@@ -36,9 +46,12 @@ def replay_demo(path: str | Path, mode: str = "actions", video: str | None = Non
         info = json.loads(f["data"].attrs["env_info"])
         env = robosuite.make(f["data"].attrs["env"], **info, has_offscreen_renderer=video is not None,
                              use_camera_obs=False)
-        recorder = VideoRecorder(env, video, every=4) if video is not None else None
+        recorder = VideoRecorder(env, video, video_settings) if video is not None else None
+        names = sorted(f["data"].keys(), key=lambda k: int(k.split("_")[-1]))
+        bar = tqdm(total=sum(len(f["data"][n]["actions"]) for n in names), desc="replay", unit="step",
+                   disable=not progress, leave=False)
         demos = []
-        for name in sorted(f["data"].keys(), key=lambda k: int(k.split("_")[-1])):
+        for name in names:
             group = f["data"][name]
             states, actions = np.array(group["states"]), np.array(group["actions"])
             env.reset()
@@ -53,14 +66,17 @@ def replay_demo(path: str | Path, mode: str = "actions", video: str | None = Non
                     env.sim.forward()
                     if recorder is not None:
                         recorder()
+                    bar.update(1)
             else:
                 for j, action in enumerate(actions):
                     env.step(action)
                     if recorder is not None:
                         recorder()
+                    bar.update(1)
                     if j + 1 < len(states):
                         worst = max(worst, float(np.abs(env.sim.get_state().flatten() - states[j + 1]).max()))
             demos.append({"demo": name, "steps": int(len(actions)), "max_state_error": worst})
+        bar.close()
         if recorder is not None:
             recorder.close()
         env.close()

@@ -119,3 +119,22 @@ def test_replay_bad_file_is_one_line_error(tmp_path):
     result = CliRunner().invoke(main, ["replay", str(bad)])
     assert result.exit_code == 2
     assert "not an hdf5 file" in result.output
+
+
+def test_replay_video_has_the_asked_size_camera_and_rate(three_box_run, tmp_path):
+    import cv2
+
+    from pallet_suite.cli import main
+
+    _, demo = three_box_run
+    video = tmp_path / "replay.mp4"
+    args = ["replay", str(demo), "--mode", "states", "--video", str(video), "--camera", "frontview",
+            "--video-size", "160", "96", "--fps", "1", "--json"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    capture = cv2.VideoCapture(str(video))
+    ok, frame = capture.read()
+    assert ok and frame.shape == (96, 160, 3)
+    assert capture.get(cv2.CAP_PROP_FPS) == pytest.approx(1.0)
+    steps = json.loads(result.output[result.output.index("{"):])["demos"][0]["steps"]
+    assert capture.get(cv2.CAP_PROP_FRAME_COUNT) == pytest.approx((steps + 1) / 20, abs=2)  # a frame per 20 steps

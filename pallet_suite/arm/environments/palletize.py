@@ -14,10 +14,15 @@ vacuum on. Vacuum is a weld equality between the eef body and a box, switched on
 is within `SEAL_GAP` of a box top inside its footprint, off when the channel goes <= 0. While a box
 is held its weight is carried through the arm's joints (payload compensation, as a UR controller
 does with its payload setting), since robosuite's OSC only compensates the arm's own gravity.
+
+Targets: every placement has a target, the planned pose of one buffer box (`set_target`, which the
+arm executor calls for each planner decision; otherwise `target_planner` picks one at reset and
+after each committed placement). Reward, success and the `target` observables refer to it.
 """
 from __future__ import annotations
 
 from collections import OrderedDict
+from pathlib import Path
 import xml.etree.ElementTree as ET
 
 import mujoco
@@ -29,9 +34,13 @@ from robosuite.utils.observables import Observable, sensor
 
 import pallet_suite.arm.models  # noqa: F401  (registers SuctionGripper with robosuite)
 from pallet_suite.arm.models import CrushableBox, PalletArena
+from pallet_suite.arm.targets import TargetPlanner, make_target_planner, planned_pose
 from pallet_suite.errors import PalletError
 from pallet_suite.pallet import PalletState, PlacedBox
+from pallet_suite.render import box_colour
+from pallet_suite.physics.oracle import up_axis
 from pallet_suite.physics.scene import GRAVITY, OPTION_ATTRS, box_physics
+from pallet_suite.planners.base import Placement, PlanningState
 from pallet_suite.scenario import Scenario, load_scenario, parse_scenario
 
 SEAL_GAP = 0.01          # m: cup face to box top distance at which the vacuum seals
@@ -39,30 +48,82 @@ PALLET_HEIGHT = 0.70     # m: pallet top above the floor (robot base is at 0.912
 PALLET_NEAR_X = 0.18     # m: pallet edge nearest the robot base
 PARK = np.array([-3.0, 3.0, 0.0])   # head of the infeed queue (off-scene)
 PARK_PITCH = 0.5
-SOFT_RGBA, HARD_RGBA = (0.85, 0.72, 0.45, 1.0), (0.55, 0.35, 0.2, 1.0)
+CALM_SPEED = 0.02        # m/s: a released box slower than this has come to rest
 
 
-def as_scenario(scenario: str | dict | Scenario) -> Scenario:
-    """A Scenario from a preset name, a scenario mapping (as `Scenario.to_dict()`), or itself."""
+def as_scenario(scenario: str | Path | dict | Scenario | None = None, preset: str | None = None) -> Scenario:
+    """The task's Scenario from the gym env's keywords: `preset=` a preset name, or `scenario=` a
+    Scenario, a scenario mapping (as `Scenario.to_dict()`), a YAML file, or a preset name; neither:
+    the `real` preset."""
+    if preset is not None and scenario is not None:
+        raise PalletError("give preset= or scenario=, not both")
+    if preset is not None:
+        return load_scenario(preset=preset)
+    if scenario is None:
+        return load_scenario(preset="real")
     if isinstance(scenario, Scenario):
         return scenario
-    if isinstance(scenario, str):
-        return load_scenario(preset=scenario)
     if isinstance(scenario, dict):
         return parse_scenario(scenario)
-    raise PalletError(f"scenario must be a preset name, a mapping or a Scenario, got {type(scenario).__name__}")
+    if isinstance(scenario, (str, Path)):
+        path = Path(scenario)
+        if path.suffix in (".yaml", ".yml") or path.is_file():
+            return load_scenario(path=path)
+        return load_scenario(preset=str(scenario))
+    raise PalletError(f"scenario must be a preset name, a file, a mapping or a Scenario, got {type(scenario).__name__}")
 
 
 class Palletize(ManipulationEnv):
-    """Palletize the scenario's boxes with one arm; see the module docstring for layout and action.
+    """
+    This class corresponds to the palletizing task for a single robot arm with a suction cup: carry
+    the scenario's boxes one at a time from the buffer table to their planned poses on the pallet
+    without toppling the pile. See the module docstring for the layout, the action and the targets.
 
     Args:
-        robots: a single-arm robot name ("UR5e", "Panda", ...).
-        scenario: preset name, scenario mapping or Scenario (default the `real` preset).
+        robots (str): one single-arm robot ("UR5e", "Panda", ...). A list of several, or a two-arm
+            robot, is refused with a PalletError.
+        preset (str): scenario preset name ("real", "paper", "quick"), as the gym env takes it.
+        scenario (str, Path, dict or Scenario): the scenario itself, a mapping, a YAML file or a
+            preset name. Give one of `preset`/`scenario`; neither means the `real` preset.
+        reward_scale (None or float): scales the normalized reward (max 1 per step) by this amount;
+            None leaves it unnormalized (same values here, since every stage is already <= 1).
+        reward_shaping (bool): True for the staged dense reward below, False for the sparse one.
+        target_planner (str or Planner): who picks the target when `set_target` has not: a
+            planner name ("dbl", "heightmap-min", "greedy", ...) or a Planner. Default "dbl".
+        chain_placements (bool): when True, a finished placement (success) is committed to the
+            pallet and the next target is picked, so one episode stacks many boxes (done when all
+            are on the pallet, unless `ignore_done`). When False, the caller commits
+            (`commit_placement`), as the deployment check does after judging the pile.
+        controller_configs (None, str or dict): robosuite composite controller config, or a name
+            for `load_composite_controller_config` ("BASIC", default) or a path to its JSON file.
         Other arguments are robosuite's; the defaults are headless, no cameras, OSC pose control.
+
+    Reward (per step, in [0, 1] before `reward_scale`):
+
+        Sparse (`reward_shaping=False`): 1.0 when `_check_success()`, else 0.
+
+        Dense (`reward_shaping=True`): the largest of the staged rewards, times the pile factor:
+
+            - Reaching: in [0, 0.1], 0.1 * (1 - tanh(10 d)), d the distance (m) from the cup to
+              the top centre of the target box, while it is not held
+            - Grasping: 0.25 while the vacuum holds the target box
+            - Carrying: in [0.25, 0.5], 0.25 + 0.25 * (1 - tanh(5 d)) while held, d the distance (m)
+              from the box to its planned pose
+            - Placing: 0.75 once released at its planned pose (within the scenario's drift, sink and
+              tilt thresholds), still moving
+            - Done: 1.0 when `_check_success()`
+
+            Pile factor: the fraction of the boxes already on the pallet that still stand within
+            the scenario's drift and tilt thresholds of their committed poses (1 on an empty
+            pallet), so knocking the pile over costs reward at every stage.
+
+        The staged terms can be read one by one from `staged_rewards()`.
     """
 
-    def __init__(self, robots="UR5e", scenario: str | dict | Scenario = "real", env_configuration="default",
+    def __init__(self, robots="UR5e", preset: str | None = None, scenario: str | Path | dict | Scenario | None = None,
+                 reward_scale: float | None = 1.0, reward_shaping: bool = True,
+                 target_planner: str | TargetPlanner = "dbl", chain_placements: bool = False,
+                 env_configuration="default",
                  controller_configs=None, gripper_types="SuctionGripper", base_types="default",
                  initialization_noise=None, use_camera_obs=False, has_renderer=False,
                  has_offscreen_renderer=False, render_camera="frontview", render_collision_mesh=False,
@@ -70,13 +131,22 @@ class Palletize(ManipulationEnv):
                  horizon=100000, ignore_done=True, hard_reset=False, camera_names="frontview",
                  camera_heights=240, camera_widths=320, camera_depths=False, camera_segmentations=None,
                  renderer="mjviewer", renderer_config=None, seed=None):
-        self.scenario = as_scenario(scenario)
+        names = [robots] if isinstance(robots, str) else list(robots)
+        if len(names) != 1:
+            raise PalletError(f"Palletize takes one single-arm robot, got {len(names)}: {names}")
+        self.scenario = as_scenario(scenario, preset)
         self.box_types = self.scenario.boxes
+        self.reward_scale, self.reward_shaping = reward_scale, reward_shaping
+        self.chain_placements = chain_placements
+        self.target_planner = make_target_planner(target_planner, self.scenario)
         self._layout()
-        if controller_configs is None:
-            robot = robots if isinstance(robots, str) else robots[0]
-            controller_configs = load_composite_controller_config(controller="BASIC", robot=robot)
+        if controller_configs is None or isinstance(controller_configs, str):
+            controller_configs = load_composite_controller_config(controller=controller_configs or "BASIC",
+                                                                  robot=names[0])
         self.held: int | None = None
+        self.target: PlacedBox | None = None
+        self.target_body: int | None = None
+        self.target_pose = np.zeros(8)
         super().__init__(robots=robots, env_configuration=env_configuration, controller_configs=controller_configs,
                          base_types=base_types, gripper_types=gripper_types,
                          initialization_noise=initialization_noise, use_camera_obs=use_camera_obs,
@@ -111,12 +181,15 @@ class Palletize(ManipulationEnv):
     # ---- model ---------------------------------------------------------------------------
     def _load_model(self) -> None:
         super()._load_model()
+        if len(self.robots[0].arms) != 1:  # e.g. Baxter, GR1: the suction cell has a single tool
+            raise PalletError(f"Palletize takes a single-arm robot; {self.robot_names[0]} has "
+                              f"{len(self.robots[0].arms)} arms")
         self.robots[0].robot_model.set_base_xpos([0.0, 0.0, 0.0])
         arena = PalletArena(self.pallet_origin, self.pallet_size_m, self.table_center, self.table_half_size)
         arena.set_origin([0, 0, 0])
         self.boxes = []
         for i, box in enumerate(self.box_types):
-            rgba = SOFT_RGBA if box.rigidity < 1.0 else HARD_RGBA
+            rgba = box_colour(box, self.scenario.box_types)
             self.boxes.append(CrushableBox(f"b{i}", box_physics(self.scenario, box, 0), self.scenario.friction, rgba))
         self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
                                       mujoco_objects=self.boxes)
@@ -174,6 +247,8 @@ class Palletize(ManipulationEnv):
         self.sim.forward()
         self._infeed()
         self.sim.forward()
+        self.target_planner.reset(self.rng.integers(2**31))
+        self._pick_target()
 
     def set_box_pose(self, index: int, pos, quat=(1.0, 0.0, 0.0, 0.0), crush: float = 0.0) -> None:
         """Teleport box `index` (bottom-centre position, world frame) and zero its velocity."""
@@ -211,9 +286,36 @@ class Palletize(ManipulationEnv):
                 self.set_box_pose(queue.pop(0), self.slot_positions[slot] + np.array([0.0, 0.0, 0.0005]))
 
     def _post_action(self, action):
-        result = super()._post_action(action)
+        reward, done, info = super()._post_action(action)
         self._infeed()
-        return result
+        if self.chain_placements and self.target is not None and self._check_success():
+            self.commit_placement(self.target, self.target_body)
+            done = done or (self.remaining == 0 and not self.ignore_done)
+        info["placed"] = len(self.pallet.placed)
+        return reward, done, info
+
+    # ---- targets -------------------------------------------------------------------------
+    def set_target(self, placement: Placement) -> PlacedBox:
+        """Aim at `placement` (buffer slot, orientation, cell); PalletError for an empty slot,
+        PlacementError if the box does not fit there."""
+        buffer = self.buffer
+        box = buffer[placement.slot] if 0 <= placement.slot < len(buffer) else None
+        if box is None:
+            raise PalletError(f"buffer slot {placement.slot} is empty")
+        placed = self.pallet.candidate(box, placement.orientation, *placement.cell)
+        self.target, self.target_body = placed, self.buffer_bodies[placement.slot]
+        self.target_pose = planned_pose(self.pallet, placed)
+        return placed
+
+    def _pick_target(self) -> None:
+        """Let `target_planner` choose the next target (none when the buffer is empty or it does not fit)."""
+        self.target, self.target_body = None, None
+        if all(b is None for b in self.buffer):
+            return
+        try:
+            self.set_target(self.target_planner.plan(PlanningState(self.pallet, self.buffer)))
+        except PalletError:
+            self.target, self.target_body = None, None
 
     @property
     def buffer_bodies(self) -> tuple[int | None, ...]:
@@ -263,11 +365,13 @@ class Palletize(ManipulationEnv):
         return pose
 
     def commit_placement(self, placed: PlacedBox, body: int) -> None:
-        """Adopt the arm's settled poses as the pallet state and add `placed` (bookkeeping only)."""
+        """Adopt the arm's settled poses as the pallet state, add `placed` (bookkeeping only) and
+        let `target_planner` pick the next target."""
         for row, index in enumerate(self.pallet_bodies):
             self.pallet.poses[row] = self.oracle_pose(index, self.pallet.placed[row].orientation)
         self.pallet.add(placed, self.oracle_pose(body, placed.orientation))
         self.pallet_bodies.append(body)
+        self._pick_target()
 
     # ---- action: arm controller + vacuum ---------------------------------------------------
     @property
@@ -344,20 +448,81 @@ class Palletize(ManipulationEnv):
         force = np.array([0.0, 0.0, self.box_masses[self.held] * GRAVITY])
         data.qfrc_applied[self.arm_dofs] = jacp[:, self.arm_dofs].T @ force
 
-    # ---- robosuite hooks -----------------------------------------------------------------
+    # ---- reward and success ----------------------------------------------------------------
+    def pile_factor(self) -> float:
+        """Fraction of the committed pallet boxes within the drift and tilt thresholds of their poses."""
+        if not self.pallet_bodies:
+            return 1.0
+        th, unit = self.scenario.thresholds, self.scenario.metres_per_unit
+        held = 0
+        for row, index in enumerate(self.pallet_bodies):
+            now = self.oracle_pose(index, self.pallet.placed[row].orientation)
+            drift = np.linalg.norm(now[:2] - self.pallet.poses[row, :2]) / unit
+            held += drift <= th.drift and self._tilt_deg(index) <= th.tilt_deg
+        return held / len(self.pallet_bodies)
+
+    def _tilt_deg(self, index: int) -> float:
+        up = up_axis(self.box_pose(index)[3:7])
+        return float(np.degrees(np.arccos(np.clip(up[2], -1.0, 1.0))))
+
+    def target_error(self) -> dict | None:
+        """Target box against its planned pose: x-y drift, z offset (scenario units), yaw and tilt (deg)."""
+        if self.target is None:
+            return None
+        unit = self.scenario.metres_per_unit
+        now = self.oracle_pose(self.target_body, self.target.orientation)
+        w, z = now[3], now[6]
+        yaw = (np.degrees(2 * np.arctan2(z, w)) + 90.0) % 180.0 - 90.0
+        return {"drift": float(np.linalg.norm(now[:2] - self.target_pose[:2]) / unit),
+                "dz": float((now[2] - self.target_pose[2]) / unit), "yaw_deg": float(abs(yaw)),
+                "tilt_deg": self._tilt_deg(self.target_body)}
+
+    def _at_target(self) -> bool:
+        """The target box is released and stands at its planned pose within the scenario thresholds."""
+        error = self.target_error()
+        if error is None or self.held == self.target_body:
+            return False
+        th = self.scenario.thresholds
+        return (error["drift"] <= th.drift and abs(error["dz"]) <= th.sink and error["yaw_deg"] <= th.tilt_deg
+                and error["tilt_deg"] <= th.tilt_deg)
+
+    def staged_rewards(self) -> tuple[float, float, float, float]:
+        """(reach, grasp, carry, place) as documented in the class docstring."""
+        if self.target is None:
+            return 0.0, 0.0, 0.0, 0.0
+        body = self.target_body
+        if self.held == body:
+            box = self.box_pose(body)[:3]
+            distance = np.linalg.norm(box - self.pallet_to_world(self.target_pose[:3]))
+            return 0.0, 0.25, 0.25 + 0.25 * (1 - np.tanh(5.0 * distance)), 0.0
+        if self._at_target():
+            return 0.0, 0.0, 0.0, 0.75
+        reach = 0.1 * (1 - np.tanh(10.0 * np.linalg.norm(self.eef_pos - self.box_top_center(body))))
+        return float(reach), 0.0, 0.0, 0.0
+
     def reward(self, action=None) -> float:
-        """Volume of the boxes placed so far over the pallet volume (the space utilisation)."""
-        return float(self.pallet.utilization)
+        """Sparse or staged dense reward (see the class docstring), times `reward_scale`."""
+        if self._check_success():
+            reward = 1.0
+        elif self.reward_shaping:
+            reward = max(self.staged_rewards()) * self.pile_factor()
+        else:
+            reward = 0.0
+        return reward * self.reward_scale if self.reward_scale is not None else reward
 
     def _check_success(self) -> bool:
-        """Every box of the episode stands on the pallet (read from the simulation) and nothing is held."""
-        if self.held is not None:
+        """The current placement is done: the target box stands released at its planned pose
+        (within the scenario's drift, sink and tilt thresholds, yaw within the tilt threshold), has
+        come to rest (< CALM_SPEED), and every box already on the pallet still stands within the
+        drift and tilt thresholds of its committed pose. With no target left because every box is
+        on the pallet, the episode's work is done and this stays True."""
+        if self.target is None:
+            return self.remaining == 0
+        if not self._at_target():
             return False
-        data = self.sim.data._data
-        pos = np.array([data.qpos[a:a + 3] for a in self.box_qpos_adr]) - self.pallet_origin
-        inside = (pos[:, 0] > 0) & (pos[:, 0] < self.pallet_size_m[0]) & (pos[:, 1] > 0) & \
-            (pos[:, 1] < self.pallet_size_m[1]) & (pos[:, 2] > -0.01)
-        return bool(inside.all())
+        dof = self.box_dof_adr[self.target_body]
+        speed = np.linalg.norm(self.sim.data._data.qvel[dof:dof + 3])
+        return bool(speed < CALM_SPEED and self.pile_factor() == 1.0)
 
     def _setup_observables(self) -> OrderedDict:
         observables = super()._setup_observables()
@@ -374,6 +539,28 @@ class Palletize(ManipulationEnv):
         def buffer(obs_cache):
             return np.stack([np.zeros(5, np.float32) if b is None else b.features() for b in self.buffer])
 
-        for s in (box_poses, pallet_voxels, buffer):
+        @sensor(modality="target")
+        def target_pose(obs_cache):
+            """World pose (position, quaternion) the target box should stand at (zeros: no target)."""
+            if self.target is None:
+                return np.zeros(7)
+            return np.concatenate([self.pallet_to_world(self.target_pose[:3]), self.target_pose[3:7]])
+
+        @sensor(modality="target")
+        def target_box_to_goal(obs_cache):
+            """Target box position minus its planned position (world, m)."""
+            if self.target is None:
+                return np.zeros(3)
+            return self.pallet_to_world(self.target_pose[:3]) - self.box_pose(self.target_body)[:3]
+
+        @sensor(modality="target")
+        def eef_to_target_box(obs_cache):
+            """Target box top centre minus the cup position (world, m), and whether it is held."""
+            if self.target is None:
+                return np.zeros(4)
+            return np.concatenate([self.box_top_center(self.target_body) - self.eef_pos,
+                                   [float(self.held == self.target_body)]])
+
+        for s in (box_poses, pallet_voxels, buffer, target_pose, target_box_to_goal, eef_to_target_box):
             observables[s.__name__] = Observable(name=s.__name__, sensor=s, sampling_rate=self.control_freq)
         return observables
