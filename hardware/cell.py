@@ -1,6 +1,7 @@
 """Wiring of the cell's bus side: the CAN link, the arm driver, the suction gripper and (dry run) the simulated arm.
 
-Used by the deploy pipeline, the benchmark and the tests, so all of them drive the same stack.
+Used by the deploy pipeline, the benchmark and the tests, so all of them drive the same stack. The
+cell owns the safe stop: quick stop to every drive, the valve off, and nothing sent afterwards.
 """
 from __future__ import annotations
 
@@ -9,11 +10,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hardware.can.arm import ArmDriver
-from hardware.can.bus import CanLink
+from hardware.can.bus import BusConfig, CanLink
+from hardware.can.cia402 import CW_SHUTDOWN
 from hardware.can.suction import SuctionGripper
+from hardware.errors import BusError, SafetyStop
 from hardware.motion.arm_model import ArmModel
 from hardware.motion.calibration import Calibration
-from hardware.safety import TargetGuard, Watchdog
+from hardware.safety import TargetGuard
 from hardware.sim.arm import SimulatedArm
 
 
@@ -27,11 +30,30 @@ class Cell:
     sim: SimulatedArm | None
     closed: bool = field(default=False)
 
+    def suction(self, on: bool) -> None:
+        """Switch the valve, refused after a safety stop, watching the drives while the vacuum builds."""
+        self.gripper.set(on, self.driver.check)
+
+    def safe_stop(self, stop: SafetyStop) -> SafetyStop:
+        """Quick stop to every drive and the valve off (once); the stop that holds (the first one)."""
+        self.driver.halt(stop)
+        return self.driver.stopped
+
     def close(self) -> None:
-        """Disconnect the controller (nothing more is sent), then stop the simulated arm."""
+        """End the run: after a normal end the drives are shut down and stop consuming the controller's heartbeat;
+        after a safe stop nothing more is sent. Then disconnect and stop the simulated arm."""
         if self.closed:
             return
+        try:
+            if self.driver.stopped is None:
+                self.driver.shut_down()
+        finally:
+            self.abandon()
+
+    def abandon(self) -> None:
+        """Stop the controller's heartbeat, disconnect (sending nothing) and stop the simulated arm."""
         self.closed = True
+        self.driver.stop_heartbeat()
         self.link.close()
         if self.sim is not None:
             self.sim.close()
@@ -43,27 +65,41 @@ class Cell:
         self.close()
 
 
-def open_cell(calibration: Calibration, arm: ArmModel, interface: str, channel: str, dry_run: bool,
+def open_cell(calibration: Calibration, arm: ArmModel, bus: BusConfig, dry_run: bool,
               can_log: str | None = None, start: np.ndarray | None = None) -> Cell:
     """Open the bus, (dry run) power the simulated arm at `start` (default home), and enable every drive."""
     layout = calibration.can
-    sim = None
-    if dry_run:
-        sim = SimulatedArm(arm, calibration.home if start is None else start, channel,
-                           list(layout.joint_node_ids), layout.gripper_node_id)
-    link = CanLink("virtual" if dry_run else interface, channel, layout.bitrate, can_log)
+    sim = SimulatedArm(arm, calibration.home if start is None else start, bus.channel, layout) if dry_run else None
+    try:
+        link = CanLink(bus, can_log)
+    except BusError:
+        if sim is not None:
+            sim.close()
+        raise
     if sim is not None:
         sim.start()
     guard = TargetGuard(arm.joint_names, calibration.joint_limits, layout.clamp_margin, arm, calibration.workspace)
-    driver = ArmDriver(link.network, arm.joint_names, layout.joint_node_ids, guard,
-                       Watchdog(layout.heartbeat_timeout, layout.feedback_timeout), calibration.max_joint_speed,
-                       calibration.max_joint_acceleration, layout.move_timeout_margin)
-    gripper = SuctionGripper(link.network, layout.gripper_node_id)
+    try:
+        driver = ArmDriver(link.network, arm.joint_names, layout, guard, calibration.max_joint_speed,
+                           calibration.max_joint_acceleration)
+        gripper = SuctionGripper(link.network, layout.gripper_node_id, layout.gripper_eds,
+                                 lambda: driver.stopped)
+    except BusError:
+        link.close()
+        if sim is not None:
+            sim.close()
+        raise
+    driver.on_halt.append(gripper.valve_off)
+    driver.monitors.append(gripper.check)
     cell = Cell(link, driver, gripper, sim)
     try:
-        driver.start()
-        gripper.start()
+        driver.start()  # on failure it has disabled every drive
+        try:
+            gripper.start()
+        except BusError:
+            driver.disable()
+            raise
     except BaseException:
-        cell.close()
+        cell.abandon()
         raise
     return cell

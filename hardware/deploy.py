@@ -12,15 +12,18 @@ import statistics
 import time
 from pathlib import Path
 
+import can
 import numpy as np
 from tqdm import tqdm
 
 from hardware.camera.base import FrameSource, Intrinsics
+from hardware.can.bus import check_log_path, resolve_bus
 from hardware.cell import open_cell
 from hardware.errors import CameraError, HardwareError, MotionError, SafetyStop, TagError
 from hardware.motion.calibration import Calibration, load_calibration
 from hardware.motion.plan import MotionPlanner
-from hardware.sim.faults import FaultPlan
+from hardware.pile import Executed, judge_pile
+from hardware.sim.faults import CAMERA_KINDS, FaultPlan
 from hardware.tags.buffer import read_buffer
 from hardware.tags.detect import TagDetector
 from hardware.tags.registry import TagRegistry, load_registry
@@ -64,21 +67,36 @@ def _yaw_error(a: float, b: float) -> float:
 
 
 def _next_buffer(source: FrameSource, detector: TagDetector, registry: TagRegistry, calibration: Calibration,
-                 metres_per_unit: float, wait: bool) -> tuple | None:
-    """The buffer from the next frame with a tag; with `wait`, frames without tags are skipped.
+                 metres_per_unit: float, presented: bool) -> tuple:
+    """The buffer from the next frame with a tag.
 
-    None when the source has ended (or, without `wait`, when the frame shows no box).
+    A camera that stops delivering frames is a fault (SafetyStop naming the camera), never the
+    end of the infeed. With `presented` (the simulated infeed has put boxes out) a frame without
+    any tag is a fault too; a live infeed skips empty frames until a box arrives.
     """
     while True:
         try:
             frame = source.read()
-        except CameraError:
-            return None
+        except CameraError as exc:
+            raise SafetyStop("camera", f"no frame: {exc}") from None
+        except Exception as exc:  # a driver failure of any kind is a camera fault
+            raise SafetyStop("camera", f"{type(exc).__name__}: {exc}") from None
         seen = read_buffer(detector.detect(frame), registry, calibration, metres_per_unit)
         if any(s is not None for s in seen):
             return seen
-        if not wait:
-            return None
+        if presented:
+            raise SafetyStop("camera", "the frame shows no tag although boxes are on the buffer")
+
+
+def _as_stop(exc: BaseException) -> SafetyStop:
+    """The safety stop an exception that ended a run stands for (the device and the reason)."""
+    if isinstance(exc, SafetyStop):
+        return exc
+    if isinstance(exc, KeyboardInterrupt):
+        return SafetyStop(None, "interrupted by the operator (Ctrl-C)")
+    if isinstance(exc, can.CanError):
+        return SafetyStop("CAN bus", f"the controller cannot send ({exc})")
+    return SafetyStop(None, f"unexpected {type(exc).__name__}: {exc}")
 
 
 def released_pose(calibration: Calibration, placed: PlacedBox, tool_position: np.ndarray, yaw_offset: float) -> np.ndarray:
@@ -92,27 +110,44 @@ def released_pose(calibration: Calibration, placed: PlacedBox, tool_position: np
     return np.array([*local, math.cos(yaw_offset / 2), 0.0, 0.0, math.sin(yaw_offset / 2), 0.0])
 
 
-def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_interface: str, can_channel: str,
-                        dry_run: bool, can_log: str | None, seed: int, progress: bool,
-                        calibration: Calibration | None = None, registry: TagRegistry | None = None,
-                        fault: FaultPlan | None = None, picture: str | None = None) -> dict:
-    """Run one pallet on the cell; `{"summary": {...}, "placements": [one dict per box]}`.
-
-    A safety stop ends the run at once (every drive quick-stopped, nothing more sent); the summary
-    names the joint and the reason. A tag or pose that cannot be trusted or reached ends the run
-    with status "refused" and the message, the arm at rest. `fault` injects a fault into the simulated arm (dry runs only);
-    `picture` writes a PNG of the run (pallet from above, tool error per box).
-    """
-    calibration = calibration or load_calibration()
-    registry = registry or load_registry()
+def check_inputs(scenario: Scenario, camera: str, dry_run: bool, can_log: str | None, calibration: Calibration,
+                 registry: TagRegistry, fault: FaultPlan | None) -> None:
+    """Everything that can be checked before the cell moves; HardwareError (one line) naming the first problem."""
     registry.check_scenario(scenario)
     if scenario.buffer_size != len(calibration.buffer_slots):
         raise HardwareError(f"scenario buffer size {scenario.buffer_size} but the calibration has "
                             f"{len(calibration.buffer_slots)} buffer slots")
     if camera == "synthetic" and not dry_run:
         raise HardwareError("--camera synthetic shows simulated boxes: use it with --dry-run only")
+    if camera not in ("synthetic", "realsense") and "%" not in camera and not Path(camera).exists():
+        raise CameraError(f"cannot open video source {camera}: no such file")
     if fault is not None and not dry_run:
         raise HardwareError("faults can only be injected into the simulated arm (dry run)")
+    if fault is not None and fault.kind in CAMERA_KINDS and camera != "synthetic":
+        raise HardwareError(f"fault '{fault.kind}' is injected into the synthetic camera: use --camera synthetic")
+    if can_log is not None:
+        check_log_path(can_log)
+
+
+def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_run: bool, can_log: str | None,
+                        seed: int, progress: bool, calibration: Calibration | None = None,
+                        registry: TagRegistry | None = None, can_interface: str | None = None,
+                        can_channel: str | None = None, bitrate: int | None = None,
+                        fault: FaultPlan | None = None, picture: str | None = None, judge: bool = True) -> dict:
+    """Run one pallet on the cell; `{"summary": {...}, "placements": [one dict per box]}`.
+
+    Whatever ends the run early — a safety stop, a bus or camera fault, any exception, Ctrl-C —
+    quick-stops every drive and turns the valve off (once, nothing sent afterwards); the summary
+    has status "safe_stop" and names the joint or device and the reason. A tag or pose that
+    cannot be trusted or reached ends the run "refused" with the message, after the same safe
+    stop. `fault` rehearses a fault on the simulated cell (dry runs only); `judge` feeds the
+    reached poses to the stability oracle (per-box verdicts in the placements, `pile_stable` in
+    the summary); `picture` writes a PNG of the run.
+    """
+    calibration = calibration or load_calibration()
+    registry = registry or load_registry()
+    check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault)
+    bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
     motion = MotionPlanner(calibration)
     detector = TagDetector(registry.tag_size)
     source = open_camera(camera, calibration, registry, seed)
@@ -128,22 +163,27 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
     pallet = PalletState(scenario)
     planner.reset(seed)
     placements: list[dict] = []
+    executed: list[Executed] = []
     status, stop, refusal = "completed", None, None
     latencies: list[float] = []
     placed_tags: set[int] = set()
     started = time.monotonic()
     total = len(scenario.boxes)
     bar = tqdm(total=total, desc="deploy", unit="box", disable=not progress)
-    cell = open_cell(calibration, motion.arm, can_interface, can_channel, dry_run, can_log)
+    try:
+        cell = open_cell(calibration, motion.arm, bus, dry_run, can_log)
+    except BaseException:
+        bar.close()
+        source.close()
+        raise
     try:
         q = cell.driver.move(motion.home)
         for index in range(total):
             if conveyor is not None:
                 conveyor.present([None if i is None else tagged[i] for i in arrivals.buffer])
-            seen = _next_buffer(source, detector, registry, calibration, mpu, wait=conveyor is None)
-            if seen is None:
-                status = "camera_ended" if conveyor is None else "no_boxes_seen"
-                break
+            if fault is not None:
+                fault.arm_camera(source, index)
+            seen = _next_buffer(source, detector, registry, calibration, mpu, presented=conveyor is not None)
             for s in seen:
                 if s is not None and s.tag_id in placed_tags:
                     raise TagError(f"tag {s.tag_id} was already placed on the pallet: refusing a duplicate reading")
@@ -167,10 +207,10 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
             placements.append(record)
             for waypoint in waypoints:
                 if fault is not None and fault.due(index, waypoint.name):
-                    fault.apply(cell.sim)
+                    fault.apply(cell)
                 q = cell.driver.move(waypoint.q)
                 if waypoint.name in ("pick", "place"):
-                    cell.gripper.set(waypoint.suction)
+                    cell.suction(waypoint.suction)
                 if waypoint.name == "place":
                     if cell.sim is not None:
                         position, rotation = cell.sim.tool_pose()
@@ -184,7 +224,9 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
                                   yaw_error_deg=math.degrees(yaw_error),
                                   within_tolerance=bool(error <= calibration.tolerance_position
                                                         and yaw_error <= calibration.tolerance_yaw))
-                    pose = released_pose(calibration, placed, position, _signed_yaw(yaw - waypoint.pose.yaw))
+                    residual = _signed_yaw(yaw - waypoint.pose.yaw)
+                    pose = released_pose(calibration, placed, position, residual)
+                    executed.append(Executed(placed, (float(pose[0]), float(pose[1])), residual))
             pallet.add(placed, pose)
             placed_tags.add(chosen.tag_id)
             record["placed"] = True
@@ -194,17 +236,21 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
                      record["cell"], decision.orientation, record["position_error_mm"], record["yaw_error_deg"])
             bar.update(1)
         q = cell.driver.move(motion.home)
-    except SafetyStop as exc:
-        status, stop = "safe_stop", exc
-        log.error("%s", exc)
     except (TagError, MotionError) as exc:
         status, refusal = "refused", str(exc)
         log.error("refused: %s", exc)
+        cell.safe_stop(SafetyStop(None, f"refused: {exc}"))
+    except BaseException as exc:  # noqa: B036 - Ctrl-C and any bug must stop the arm too
+        status, stop = "safe_stop", cell.safe_stop(_as_stop(exc))
+        log.error("%s", stop, exc_info=not isinstance(exc, (SafetyStop, KeyboardInterrupt, can.CanError)))
     finally:
         bar.close()
         cell.close()
         source.close()
     done = [p for p in placements if p.get("placed")]
+    if judge and executed:
+        for record, verdict in zip(done, judge_pile(scenario, executed)):
+            record["pile"] = verdict
     summary = {
         "status": status, "boxes_placed": len(done), "boxes_total": total, "utilization": pallet.utilization,
         "max_position_error_mm": max((p["position_error_mm"] for p in done), default=None),
@@ -214,8 +260,10 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, can_i
         "all_within_tolerance": all(p["within_tolerance"] for p in done) and bool(done),
         "plan_latency_ms_median": statistics.median(latencies) if latencies else None,
         "stop_joint": stop.joint if stop else None, "stop_reason": stop.reason if stop else refusal,
-        "dry_run": dry_run, "can": f"{'virtual' if dry_run else can_interface}:{can_channel}",
-        "can_log": can_log, "duration_s": time.monotonic() - started,
+        "pile_stable": all(p["pile"]["stable"] for p in done) if judge and done else None,
+        "unstable_boxes": [p["index"] for p in done if not p["pile"]["stable"]] if judge else None,
+        "dry_run": dry_run, "can": str(bus), "can_source": bus.source, "bitrate": bus.bitrate,
+        "drive_notes": cell.driver.notes, "can_log": can_log, "duration_s": time.monotonic() - started,
     }
     report = {"summary": summary, "placements": placements}
     if picture is not None:

@@ -36,10 +36,24 @@ tolerance:                       # achieved vs planned tool pose at every place
   position: 0.002
   yaw_deg: 0.5
 can:                             # the cell's bus layout and the driver's watchdog
-  joint_node_ids: [1, 2, 3, 4, 5, 6]
-  gripper_node_id: 16
-  bitrate: 500000
-  heartbeat_timeout_s: 0.3       # drives beat every 50 ms (0x1017)
+  bitrate: 500000                # used when the python-can configuration or --bitrate gives none
+  controller_node_id: 127        # the controller's own heartbeat, which the drives consume (0x1016)
+  heartbeat_period_ms: 50        # written to every node's producer heartbeat time (0x1017)
+  controller_heartbeat_timeout_s: 1.0  # a drive with a heartbeat consumer stops this long after the controller falls silent
+  heartbeat_timeout_s: 0.3       # the controller stops the cell when a drive's heartbeat is older
   feedback_timeout_s: 0.2        # TPDO1 comes every 10 ms
   clamp_margin_deg: 0.5          # targets this close outside a soft limit are clamped, further ones refused
   move_timeout_margin_s: 1.0     # a move may take this much longer than its profile before it is a fault
+  drive_defaults:                # every drive, unless its own entry says otherwise
+    eds: null                    # EDS or DCF of the drive (path relative to this file); null: the bundled simulated drive
+    encoder_counts_per_rev: 65536  # counts per motor revolution
+    gear_ratio: 10               # motor revolutions per joint revolution
+    sign: 1                      # -1 when the drive counts against the joint's positive direction
+  drives:                        # one per joint, in joint order (shoulder_pan ... wrist_3)
+    - {node_id: 1}
+    - {node_id: 2}
+    - {node_id: 3}
+    - {node_id: 4}
+    - {node_id: 5}
+    - {node_id: 6}
+  gripper: {node_id: 16, eds: null}  # the suction valve's CiA 401 I/O node; null: the bundled one

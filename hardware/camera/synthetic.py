@@ -46,6 +46,11 @@ class SyntheticCamera(FrameSource):
         self.scene: list[TagPlacement] = []
         self._markers: dict[int, np.ndarray] = {}
         self._time = 0.0
+        self._failure: Exception | None = None
+
+    def fail_with(self, error: Exception) -> None:
+        """From now on every read raises `error` (a rehearsed camera fault)."""
+        self._failure = error
 
     def _marker(self, tag_id: int) -> np.ndarray:
         if tag_id not in self._markers:
@@ -85,5 +90,7 @@ class SyntheticCamera(FrameSource):
         return cv2.cvtColor(np.clip(noisy, 0, 255).astype(np.uint8), cv2.COLOR_GRAY2BGR)
 
     def read(self) -> Frame:
+        if self._failure is not None:
+            raise self._failure
         self._time += 1.0 / 30.0
         return Frame(self.render(self.scene), self.intrinsics, timestamp=self._time)

@@ -1,22 +1,90 @@
-"""Opening the cell's CAN bus from configuration (`--can-interface`, `--can-channel`) with optional frame logging.
+"""Opening the cell's CAN bus from configuration, with optional frame logging and bus-fault rehearsal.
 
-One python-can logger (ASC or BLF, picked by the file suffix) records every frame the controller
-receives (as a bus listener) and every frame it sends (from `send_message`), in order. The bus is
-not opened with `receive_own_messages`: canopen would then see its own RPDOs, take them as periodic
-and stop transmitting them.
+Interface, channel and bitrate come from python-can's own configuration (config file, CAN_*
+environment variables) with `--can-interface/--can-channel/--bitrate` overriding it and the
+calibration's bitrate as the last word. One python-can writer (candump .log, .asc or .blf, by
+the file suffix) records every frame the controller receives (as a bus listener) and every frame
+it sends (from `send_message`), in order. The bus is not opened with `receive_own_messages`:
+canopen would then see its own RPDOs, take them as periodic and stop transmitting them.
 """
 from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import can
 import canopen
 
 from hardware.errors import BusError
 
-LOG_SUFFIXES = (".asc", ".blf")
+LOG_SUFFIXES = (".log", ".asc", ".blf")
+DRY_RUN_INTERFACE, DRY_RUN_CHANNEL = "virtual", "pallet0"
+BUS_OFF_RECOVERY_S = 0.5  # a CAN controller leaves bus-off by itself after 128 x 11 recessive bits; allow for restart-ms
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """Where the controller's CAN bus is and where each setting came from (for messages and the report)."""
+
+    interface: str
+    channel: str
+    bitrate: int
+    source: str
+
+    def __str__(self) -> str:
+        return f"{self.interface}:{self.channel}"
+
+
+def resolve_bus(interface: str | None, channel: str | None, bitrate: int | None, calibration_bitrate: int,
+                dry_run: bool) -> BusConfig:
+    """The bus to open: options over python-can's configuration over defaults; BusError in one line if unusable.
+
+    A dry run simulates the drives in this process on python-can's virtual bus, so it refuses any
+    other interface (naming where that interface came from) instead of silently ignoring it.
+    """
+    given = {key: value for key, value in (("interface", interface), ("channel", channel)) if value is not None}
+    try:
+        config = can.util.load_config(config=given)
+        source = "options" if interface is not None else "python-can configuration"
+    except (can.CanInterfaceNotImplementedError, ValueError) as exc:
+        if interface is not None or not dry_run:
+            hint = "" if interface is not None else (": give --can-interface or set it in python-can's "
+                                                    "configuration (~/.canrc, CAN_INTERFACE)")
+            raise BusError(f"no usable CAN interface ({exc}){hint}") from None
+        config, source = {"interface": DRY_RUN_INTERFACE, **given}, "dry-run default"
+    chosen = config["interface"]
+    if dry_run and chosen != DRY_RUN_INTERFACE:
+        raise BusError(f"--dry-run simulates the drives on python-can's '{DRY_RUN_INTERFACE}' bus, but the {source} "
+                       f"chose interface '{chosen}': drop --dry-run to use real drives, or pass --can-interface "
+                       f"{DRY_RUN_INTERFACE}")
+    if not dry_run and chosen == DRY_RUN_INTERFACE:
+        raise BusError(f"interface '{DRY_RUN_INTERFACE}' (from the {source}) has no real drives on it: add --dry-run")
+    rate = bitrate if bitrate is not None else int(config.get("bitrate") or calibration_bitrate)
+    if rate <= 0:
+        raise BusError(f"CAN bitrate must be positive, got {rate}")
+    return BusConfig(chosen, str(config.get("channel") or DRY_RUN_CHANNEL), rate, source)
+
+
+def check_log_path(path: str) -> None:
+    """BusError unless `path` has a suffix python-can can write frames to here."""
+    if Path(path).suffix.lower() not in LOG_SUFFIXES:
+        raise BusError(f"CAN log must be .log (candump), .asc or .blf, got {path}")
+
+
+def send_persistently(send: Callable[[], None], within: float = BUS_OFF_RECOVERY_S) -> bool:
+    """Call `send` until the frame goes out (a bus-off controller recovers) or `within` s pass; whether it went."""
+    deadline = time.monotonic() + within
+    while True:
+        try:
+            send()
+            return True
+        except can.CanError:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.005)
 # How long the receive thread blocks per read: it bounds how long a disconnect waits (canopen's default is 1 s).
 NOTIFIER_CYCLE_S = 0.05
 
@@ -42,11 +110,27 @@ class FrameLog(can.Listener):
 
 
 class LoggedNetwork(canopen.Network):
-    """A canopen Network that also hands each frame it sends to `frame_logger`."""
+    """A canopen Network that also hands each frame it sends to `frame_logger`.
+
+    Two controller faults can be rehearsed on it: `bus_off(seconds)` (every send fails as on a
+    bus-off CAN controller until it recovers) and `silence()` (a dead controller: nothing goes out).
+    """
 
     frame_logger: FrameLog | None = None
+    _bus_off_until = 0.0
+    _silent = False
+
+    def bus_off(self, seconds: float) -> None:
+        self._bus_off_until = time.monotonic() + seconds
+
+    def silence(self) -> None:
+        self._silent = True
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        if self._silent:
+            return
+        if time.monotonic() < self._bus_off_until:
+            raise can.CanOperationError("CAN controller is bus-off (transmit error counter > 255)")
         super().send_message(can_id, data, remote)
         if self.frame_logger is not None:
             self.frame_logger(can.Message(timestamp=time.time(), arbitration_id=can_id, data=bytes(data),
@@ -57,24 +141,24 @@ class LoggedNetwork(canopen.Network):
 class CanLink:
     """A canopen Network on a configured python-can bus, with the frame logger attached."""
 
-    def __init__(self, interface: str, channel: str, bitrate: int | None = None, log_path: str | None = None) -> None:
-        self.interface, self.channel = interface, channel
+    def __init__(self, bus: BusConfig, log_path: str | None = None) -> None:
+        self.bus = bus
         self.network = LoggedNetwork()
         self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE_S
         self.logger: FrameLog | None = None
         if log_path is not None:
-            if Path(log_path).suffix.lower() not in LOG_SUFFIXES:
-                raise BusError(f"CAN log must be .asc or .blf, got {log_path}")
+            check_log_path(log_path)
             self.logger = FrameLog(log_path)
             self.network.listeners.append(self.logger)
             self.network.frame_logger = self.logger
-        options = {"bitrate": bitrate} if bitrate and interface != "virtual" else {}
+        options = {"bitrate": bus.bitrate} if bus.interface != DRY_RUN_INTERFACE else {}
         try:
-            self.network.connect(interface=interface, channel=channel, **options)
+            self.network.connect(interface=bus.interface, channel=bus.channel, **options)
         except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
             if self.logger is not None:
                 self.logger.stop()
-            raise BusError(f"cannot open CAN interface '{interface}' channel '{channel}': {exc}") from None
+            raise BusError(f"cannot open CAN interface '{bus.interface}' channel '{bus.channel}' "
+                           f"({bus.source}): {exc}") from None
 
     def close(self) -> None:
         """Disconnect (sends nothing) and flush the log file."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 from pallet_suite.scenario import ASSETS_DIR
 
 DRIVE_EDS = ASSETS_DIR / "can" / "cia402_drive.eds"
+STANDARD_DRIVE_EDS = ASSETS_DIR / "can" / "nd402_standard.eds"
 GRIPPER_EDS = ASSETS_DIR / "can" / "gripper_io.eds"
 
 # Statusword (0x6041) bits beyond the state-machine pattern.
@@ -16,6 +17,7 @@ SW_SETPOINT_ACK = 1 << 12
 
 # Controlword (0x6040) bits and commands for profile position mode.
 CW_ENABLE_OPERATION = 0x000F
+CW_SHUTDOWN = 0x0006
 CW_QUICK_STOP = 0x0002
 CW_NEW_SETPOINT = 1 << 4
 CW_CHANGE_IMMEDIATELY = 1 << 5
@@ -23,6 +25,8 @@ CW_HALT = 1 << 8
 CW_FAULT_RESET = 1 << 7
 
 PROFILE_POSITION_MODE = 1
+
+EMCY_HEARTBEAT = 0x8130  # heartbeat consumer timed out
 
 # EMCY error codes (CiA 301 / 402) used by the simulated drive and named in reports.
 EMCY_TEXT = {

@@ -1,23 +1,32 @@
-"""The suction gripper as a CiA 401 digital output on the arm's bus: valve on RPDO1, vacuum sensor on TPDO1."""
+"""The suction gripper as a CiA 401 digital output on the arm's bus: valve on RPDO1, vacuum sensor on TPDO1.
+
+Commands go out only while `interlock()` names no safety stop (a valve command after an EMCY is
+refused); `check()` watches the vacuum while a box is held; `valve_off()` is the safe-stop action.
+"""
 from __future__ import annotations
 
 import time
+from pathlib import Path
+from typing import Callable
 
 import canopen
 
-from hardware.can import cia402 as c
+from hardware.can.bus import send_persistently
 from hardware.errors import BusError, SafetyStop
 
 VACUUM_BIT = 0x01
 
 
 class SuctionGripper:
-    """Controller side of the suction I/O node at `node_id`."""
+    """Controller side of the suction I/O node at `node_id` (object dictionary `eds`)."""
 
-    def __init__(self, network: canopen.Network, node_id: int, timeout: float = 0.5) -> None:
-        self.node = canopen.RemoteNode(node_id, str(c.GRIPPER_EDS))
+    def __init__(self, network: canopen.Network, node_id: int, eds: Path,
+                 interlock: Callable[[], SafetyStop | None], timeout: float = 0.5) -> None:
+        self.node = canopen.RemoteNode(node_id, str(eds))
         network.add_node(self.node)
+        self.interlock = interlock
         self.timeout = timeout
+        self.holding = False
         self.node.tpdo.read(from_od=True)
         self.node.rpdo.read(from_od=True)
         self.node.tpdo.subscribe()
@@ -34,13 +43,36 @@ class SuctionGripper:
     def vacuum(self) -> bool:
         return bool(self.node.tpdo[1][0].raw & VACUUM_BIT)
 
-    def set(self, on: bool) -> None:
-        """Switch the valve and wait until the vacuum sensor agrees; SafetyStop if it does not in time."""
+    def _send(self, on: bool) -> None:
         self.node.rpdo[1][0].raw = VACUUM_BIT if on else 0
         self.node.rpdo[1].transmit()
+
+    def set(self, on: bool, check: Callable[[], None]) -> None:
+        """Switch the valve and wait until the vacuum sensor agrees, running `check` (the arm's monitor) meanwhile.
+
+        Refused (the pending SafetyStop raised) after a safety stop; SafetyStop if the sensor disagrees in time.
+        """
+        check()
+        stopped = self.interlock()
+        if stopped is not None:
+            raise stopped
+        self._send(on)
         deadline = time.monotonic() + self.timeout
         while self.vacuum != on:
+            check()
             if time.monotonic() > deadline:
                 raise SafetyStop("gripper", f"vacuum sensor did not report {'on' if on else 'off'} "
                                             f"within {self.timeout:.2f} s")
             self.node.tpdo[1].wait_for_reception(self.timeout)
+        self.holding = on
+
+    def check(self) -> None:
+        """SafetyStop when the vacuum is lost while a box is held (the box may fall)."""
+        if self.holding and not self.vacuum:
+            self.holding = False
+            raise SafetyStop("gripper", "vacuum lost while holding a box")
+
+    def valve_off(self) -> None:
+        """Close the valve now, through a bus-off if need be (the safe-stop action; no waiting for the sensor)."""
+        self.holding = False
+        send_persistently(lambda: self._send(False))

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from hardware.can.cia402 import DRIVE_EDS, GRIPPER_EDS
 from hardware.errors import CalibrationError
 from pallet_suite.scenario import ASSETS_DIR
 from pallet_suite.yaml_files import read_yaml
@@ -66,16 +67,38 @@ class CameraCalibration:
 
 
 @dataclass(frozen=True)
-class CanLayout:
-    """Node ids on the bus and the driver's watchdog and clamping settings."""
+class DriveConfig:
+    """One CiA 402 drive: node id, the object dictionary file (EDS or DCF) and encoder counts per joint radian.
 
-    joint_node_ids: tuple[int, ...]
+    `counts_per_rad` is signed: encoder counts per motor revolution x gear ratio / 2 pi, negative
+    when the drive counts against the joint's positive direction. It comes from the calibration,
+    never from a manufacturer object, so any standard drive can be used.
+    """
+
+    node_id: int
+    eds: Path
+    counts_per_rad: float
+
+
+@dataclass(frozen=True)
+class CanLayout:
+    """Node ids and object dictionaries on the bus, the controller's own heartbeat, the watchdog and clamping."""
+
+    drives: tuple[DriveConfig, ...]
     gripper_node_id: int
+    gripper_eds: Path
     bitrate: int
+    controller_node_id: int
+    heartbeat_period: float
+    controller_heartbeat_timeout: float
     heartbeat_timeout: float
     feedback_timeout: float
     clamp_margin: float
     move_timeout_margin: float
+
+    @property
+    def joint_node_ids(self) -> tuple[int, ...]:
+        return tuple(d.node_id for d in self.drives)
 
 
 @dataclass(frozen=True)
@@ -135,6 +158,69 @@ def _frame(data: Any, path: str) -> Frame2D:
     return Frame2D(_numbers(data, f"{path}.origin", (3,)), math.radians(float(_numbers(data, f"{path}.yaw_deg", ()))))
 
 
+def _object_dictionary(value: Any, path: str, folder: Path, default: Path) -> Path:
+    """An EDS/DCF path from the file (relative to the calibration's folder); None means the bundled default."""
+    if value is None:
+        return default
+    if not isinstance(value, str) or Path(value).suffix.lower() not in (".eds", ".dcf"):
+        raise CalibrationError(f"calibration field '{path}' must be an .eds or .dcf file, got {value!r}")
+    eds = (folder / value).resolve()
+    if not eds.is_file():
+        raise CalibrationError(f"calibration field '{path}': {eds} not found")
+    return eds
+
+
+def _node_id(value: Any, path: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 127:
+        raise CalibrationError(f"calibration field '{path}' must be a CANopen node id 1..127, got {value!r}")
+    return value
+
+
+def _drive_number(merged: dict, key: str, path: str) -> float:
+    value = merged.get(key)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise CalibrationError(f"calibration field '{path}.{key}' (or 'can.drive_defaults.{key}') must be a "
+                               f"positive number, got {value!r}")
+    return float(value)
+
+
+def _drive(entry: Any, defaults: dict, path: str, folder: Path) -> DriveConfig:
+    """One `can.drives` entry; keys it leaves out come from `can.drive_defaults`."""
+    if not isinstance(entry, dict):
+        raise CalibrationError(f"calibration field '{path}' must be a mapping with at least 'node_id'")
+    merged = {**defaults, **entry}
+    sign = merged.get("sign", 1)
+    if sign not in (1, -1) or isinstance(sign, bool):
+        raise CalibrationError(f"calibration field '{path}.sign' must be 1 or -1, got {sign!r}")
+    counts = _drive_number(merged, "encoder_counts_per_rev", path) * _drive_number(merged, "gear_ratio", path)
+    eds = _object_dictionary(merged.get("eds"), f"{path}.eds", folder, DRIVE_EDS)
+    return DriveConfig(_node_id(merged.get("node_id"), f"{path}.node_id"), eds, sign * counts / (2.0 * math.pi))
+
+
+def _can_layout(data: Any, joints: int, folder: Path) -> CanLayout:
+    drives = _field(data, "can.drives")
+    if not isinstance(drives, list) or len(drives) != joints:
+        raise CalibrationError(f"calibration field 'can.drives' must list {joints} drives, one per joint")
+    defaults = data["can"].get("drive_defaults", {}) or {}
+    if not isinstance(defaults, dict):
+        raise CalibrationError("calibration field 'can.drive_defaults' must be a mapping")
+    configs = tuple(_drive(entry, defaults, f"can.drives[{i}]", folder) for i, entry in enumerate(drives))
+    gripper = _field(data, "can.gripper")
+    gripper_id = _node_id(_field(gripper, "node_id"), "can.gripper.node_id")
+    controller_id = _node_id(_field(data, "can.controller_node_id"), "can.controller_node_id")
+    ids = [d.node_id for d in configs] + [gripper_id, controller_id]
+    if len(set(ids)) != len(ids):
+        raise CalibrationError(f"calibration 'can' node ids must be distinct (drives, gripper, controller): {ids}")
+    return CanLayout(configs, gripper_id,
+                     _object_dictionary(gripper.get("eds"), "can.gripper.eds", folder, GRIPPER_EDS),
+                     int(_positive(data, "can.bitrate")), controller_id,
+                     _positive(data, "can.heartbeat_period_ms") / 1000.0,
+                     _positive(data, "can.controller_heartbeat_timeout_s"),
+                     _positive(data, "can.heartbeat_timeout_s"), _positive(data, "can.feedback_timeout_s"),
+                     math.radians(_positive(data, "can.clamp_margin_deg")),
+                     _positive(data, "can.move_timeout_margin_s"))
+
+
 def load_calibration(path: str | Path | None = None) -> Calibration:
     """Read and validate a cell calibration file (the bundled one by default)."""
     file = Path(path) if path is not None else DEFAULT_CALIBRATION
@@ -157,14 +243,7 @@ def load_calibration(path: str | Path | None = None) -> Calibration:
                                _numbers(intrinsics, "distortion", (5,)),
                                _numbers(data, "camera.extrinsics.position", (3,)),
                                quat_to_matrix(_numbers(data, "camera.extrinsics.quaternion", (4,))))
-    ids = _numbers(data, "can.joint_node_ids", (len(home),))
-    gripper_id = int(_positive(data, "can.gripper_node_id"))
-    if any(i != int(i) or not 1 <= i <= 127 for i in [*ids, gripper_id]) or len({*ids, gripper_id}) != len(ids) + 1:
-        raise CalibrationError("calibration 'can' node ids must be distinct integers in 1..127, one per joint")
-    can_layout = CanLayout(tuple(int(i) for i in ids), gripper_id, int(_positive(data, "can.bitrate")),
-                           _positive(data, "can.heartbeat_timeout_s"), _positive(data, "can.feedback_timeout_s"),
-                           math.radians(_positive(data, "can.clamp_margin_deg")),
-                           _positive(data, "can.move_timeout_margin_s"))
+    can_layout = _can_layout(data, len(home), file.parent)
     return Calibration(
         robot=str(_field(data, "robot.model")), tool_offset=float(_numbers(data, "robot.tool_offset", ())),
         home=home, joint_limits=limits,

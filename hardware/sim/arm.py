@@ -9,25 +9,35 @@ import canopen
 import numpy as np
 
 from hardware.can.bus import NOTIFIER_CYCLE_S
+from hardware.can.cia402 import DRIVE_EDS
 from hardware.motion.arm_model import ArmModel
+from hardware.motion.calibration import CanLayout, DriveConfig
 from hardware.sim.drive import SimulatedDrive
 from hardware.sim.gripper import SimulatedSuctionIO
+from hardware.sim.standard_drive import StandardDrive
 
 TICK_S = 0.005
 PUBLISH_EVERY = 2  # TPDOs every 10 ms, the event timer in the EDS
 
 
-class SimulatedArm:
-    """Drives at node ids `joint_ids` (one per arm joint, starting at `start` rad) and the I/O node at `gripper_id`."""
+def simulated_drive(network: canopen.Network, drive: DriveConfig, position: float) -> SimulatedDrive | StandardDrive:
+    """The simulated drive for one calibration entry: this project's drive for its bundled EDS, otherwise
+    the mandatory-objects flavour speaking the object dictionary the calibration names."""
+    if drive.eds == DRIVE_EDS:
+        return SimulatedDrive(network, drive.node_id, drive.counts_per_rad, position)
+    return StandardDrive(network, drive.node_id, drive.counts_per_rad, position, str(drive.eds))
 
-    def __init__(self, arm: ArmModel, start: np.ndarray, channel: str, joint_ids: list[int],
-                 gripper_id: int) -> None:
+
+class SimulatedArm:
+    """The drives of `layout` (one per arm joint, starting at `start` rad) and its suction I/O node."""
+
+    def __init__(self, arm: ArmModel, start: np.ndarray, channel: str, layout: CanLayout) -> None:
         self.arm = arm
         self.network = canopen.Network()
         self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE_S
         self.network.connect(interface="virtual", channel=channel)
-        self.drives = [SimulatedDrive(self.network, node_id, float(q)) for node_id, q in zip(joint_ids, start)]
-        self.gripper = SimulatedSuctionIO(self.network, gripper_id)
+        self.drives = [simulated_drive(self.network, drive, float(q)) for drive, q in zip(layout.drives, start)]
+        self.gripper = SimulatedSuctionIO(self.network, layout.gripper_node_id, str(layout.gripper_eds))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="simulated-arm", daemon=True)
 

@@ -2,9 +2,10 @@
 
 It runs the CiA 402 state machine from the controlword (by RPDO or SDO), accepts profile-position
 set-points (new-set-point / acknowledge handshake, software limits), moves along a trapezoidal
-profile, and publishes statusword, actual position and mode on TPDO1 every tick, next to the
-NMT heartbeat. Faults can be injected: a drive fault with EMCY, heartbeat loss, stalled feedback,
-and a narrowed position limit.
+profile, and publishes whatever its TPDOs map every tick, next to the NMT heartbeat. A fault
+reset (rising edge of controlword bit 7) leaves FAULT once the cause is gone. Its heartbeat
+consumer (0x1016) faults the drive (EMCY 0x8130) when the controller falls silent. Faults can be
+injected: a drive fault with EMCY, heartbeat loss, stalled feedback, a narrowed position limit.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import threading
 import canopen
 
 from hardware.can import cia402 as c
+from hardware.sim.node import SimulatedNode
 
 # Base statusword pattern of each state (bits 0-3, 5, 6), as CiA 402 defines them.
 STATE_BITS = {
@@ -28,14 +30,17 @@ POWERED = ("SWITCHED ON", "OPERATION ENABLED", "QUICK STOP ACTIVE")
 
 
 class SimulatedDrive:
-    """A CiA 402 drive on `network` at `node_id`, starting at `position` (rad)."""
+    """A CiA 402 drive on `network` at `node_id`, starting at `position` (rad), `counts_per_rad` encoder counts per rad.
 
-    def __init__(self, network: canopen.Network, node_id: int, position: float = 0.0,
+    The scaling is the simulated motor's physical truth (the calibration's encoder and gear), not an object.
+    """
+
+    def __init__(self, network: canopen.Network, node_id: int, counts_per_rad: float, position: float = 0.0,
                  eds: str = str(c.DRIVE_EDS)) -> None:
-        self.node = canopen.LocalNode(node_id, eds)
-        network.add_node(self.node)
+        self.cia301 = SimulatedNode(network, node_id, eds, self._on_rpdo)
+        self.node = self.cia301.node
         od = self.node.object_dictionary
-        self.counts_per_rad = od[0x2000].default
+        self.counts_per_rad = counts_per_rad
         self.state = "SWITCH ON DISABLED"
         self.mode = 0
         self.position = float(round(position * self.counts_per_rad))
@@ -50,19 +55,14 @@ class SimulatedDrive:
         self.deceleration = od[0x6084].default
         self.quick_stop_deceleration = od[0x6085].default
         self.error_code = 0
+        self.fault_cause = False
+        self.heartbeat_silent = False
         self.limit_active = False
         self.setpoint_ack = False
         self.feedback_stalled = False
         self._lock = threading.RLock()
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
-        self.node.rpdo.read(from_od=True)
-        self.node.tpdo.read(from_od=True)
-        for rpdo in self.node.rpdo.values():
-            if rpdo.enabled:
-                rpdo.add_callback(self._on_rpdo)
-        self.node.rpdo.subscribe()
-        self._tpdo = self.node.tpdo[1]
 
     # ---- protocol ------------------------------------------------------------------------
     @property
@@ -80,12 +80,12 @@ class SimulatedDrive:
 
     def power_on(self) -> None:
         """Boot: NMT INITIALISING -> PRE-OPERATIONAL, which starts the heartbeat from 0x1017."""
-        self.node.nmt.state = "PRE-OPERATIONAL"
+        self.cia301.power_on()
 
     def _on_read(self, index: int, subindex: int, od) -> int | None:
         with self._lock:
             values = {0x6041: self.statusword, 0x6064: int(round(self.position)), 0x6061: self.mode,
-                      0x603F: self.error_code, 0x1001: 1 if self.state == "FAULT" else 0}
+                      0x603F: self.error_code, 0x1001: 1 if self.error_code else 0}
             return values.get(index)
 
     def _on_write(self, index: int, subindex: int, od, data: bytes) -> None:
@@ -114,8 +114,10 @@ class SimulatedDrive:
     def _apply_controlword(self, word: int) -> None:
         previous, self.controlword = self.controlword, word
         if self.state == "FAULT":
-            if word & c.CW_FAULT_RESET and not previous & c.CW_FAULT_RESET and self.error_code == 0:
-                self.state = "SWITCH ON DISABLED"
+            # CiA 402: a rising edge of bit 7 leaves FAULT once the cause is gone; the error code clears.
+            if word & c.CW_FAULT_RESET and not previous & c.CW_FAULT_RESET \
+                    and not (self.fault_cause or self.heartbeat_silent):
+                self.state, self.error_code, self.limit_active = "SWITCH ON DISABLED", 0, False
             return
         low = word & 0x0F
         if not word & 0x02:  # disable voltage
@@ -149,8 +151,17 @@ class SimulatedDrive:
         return abs(self.target - self.position) <= self.window and self.velocity == 0.0
 
     def step(self, dt: float) -> None:
-        """Advance the motion profile by `dt` seconds (trapezoid; quick stop ramps down; other states hold)."""
+        """Advance the motion profile by `dt` seconds (trapezoid; quick stop ramps down; other states hold).
+
+        Also the CiA 301 housekeeping, and the heartbeat consumer: a silent producer is a fault
+        (EMCY 0x8130) whose cause lasts until its heartbeat returns.
+        """
+        self.cia301.service()
+        silent = self.cia301.expired_producer() is not None
+        if silent and self.state != "FAULT":
+            self.inject_fault(c.EMCY_HEARTBEAT)
         with self._lock:
+            self.heartbeat_silent = silent
             if self.state == "QUICK STOP ACTIVE" or (self.state == "OPERATION ENABLED"
                                                      and self.controlword & c.CW_HALT):
                 self._brake(self.quick_stop_deceleration if self.state == "QUICK STOP ACTIVE"
@@ -187,14 +198,15 @@ class SimulatedDrive:
             self.position += step
 
     def publish(self) -> None:
-        """Send TPDO1 (statusword, actual position, mode display) if OPERATIONAL and feedback is not stalled."""
-        with self._lock:
-            if self.node.nmt.state != "OPERATIONAL" or self.feedback_stalled:
-                return
-            self._tpdo["Statusword"].raw = self.statusword
-            self._tpdo["Position actual value"].raw = int(round(self.position))
-            self._tpdo["Modes of operation display"].raw = self.mode
-        self._tpdo.transmit()
+        """Send every enabled TPDO, with whatever it maps now, if OPERATIONAL and feedback is not stalled."""
+        if self.node.nmt.state != "OPERATIONAL" or self.feedback_stalled:
+            return
+        for tpdo in self.node.tpdo.values():
+            if not tpdo.enabled:
+                continue
+            for var in tpdo:
+                var.set_data(self.node.get_data(var.index, var.subindex))
+            tpdo.transmit()
 
     @property
     def angle(self) -> float:
@@ -202,12 +214,19 @@ class SimulatedDrive:
         return self.position / self.counts_per_rad
 
     # ---- fault injection -----------------------------------------------------------------
-    def inject_fault(self, code: int = 0x2310) -> None:
-        """Drive fault: stop the motor, enter FAULT, send EMCY with `code`."""
+    def inject_fault(self, code: int = 0x2310, persistent: bool = False) -> None:
+        """Drive fault: stop the motor, enter FAULT, send EMCY with `code`; `persistent`: the cause stays
+        (a fault reset is refused) until `clear_fault_cause()`."""
         with self._lock:
             self.state, self.velocity, self.error_code = "FAULT", 0.0, code
+            self.fault_cause = persistent
             self.target = self.position
         self.node.emcy.send(code, register=0x01)
+
+    def clear_fault_cause(self) -> None:
+        """The cause of a persistent fault is gone (e.g. the motor cooled down)."""
+        with self._lock:
+            self.fault_cause = False
 
     def lose_heartbeat(self) -> None:
         """The drive's heartbeat stops (e.g. its CAN controller went bus-off for NMT)."""
@@ -221,4 +240,4 @@ class SimulatedDrive:
     def narrow_limits(self, low_rad: float, high_rad: float) -> None:
         """A drive whose own software position limits are tighter than the cell's (e.g. a misconfigured axis)."""
         with self._lock:
-            self.limits = [int(low_rad * self.counts_per_rad), int(high_rad * self.counts_per_rad)]
+            self.limits = sorted([int(low_rad * self.counts_per_rad), int(high_rad * self.counts_per_rad)])

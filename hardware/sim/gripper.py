@@ -19,6 +19,7 @@ class SimulatedSuctionIO:
         network.add_node(self.node)
         self.outputs = 0
         self.inputs = 0
+        self.leaking = False
         self._lock = threading.Lock()
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
@@ -50,9 +51,14 @@ class SimulatedSuctionIO:
         return bool(self.outputs & VACUUM_BIT)
 
     def step(self, dt: float) -> None:
-        """Vacuum follows the valve output (one tick of delay)."""
+        """Vacuum follows the valve output (one tick of delay), unless the cup leaks."""
         with self._lock:
-            self.inputs = VACUUM_BIT if self.outputs & VACUUM_BIT else 0
+            self.inputs = VACUUM_BIT if self.outputs & VACUUM_BIT and not self.leaking else 0
+
+    def lose_vacuum(self) -> None:
+        """The cup leaks (torn box skin, worn lip): the vacuum sensor drops although the valve is open."""
+        with self._lock:
+            self.leaking = True
 
     def publish(self) -> None:
         if self.node.nmt.state != "OPERATIONAL":

@@ -19,7 +19,7 @@ from hardware.errors import HardwareError
 from hardware.motion.calibration import Frame2D
 from hardware.sim.faults import FaultPlan
 from pallet_suite.cli import main
-from tests.hardware.buslog import split_at_quick_stop
+from tests.hardware.buslog import assert_safe_stop
 
 
 def test_dry_run_places_all_nine_boxes_within_tolerance(real, first_fit, fast_calibration, registry, channel,
@@ -68,10 +68,7 @@ def test_each_fault_ends_in_a_safe_stop_with_nothing_sent_after(kind, reason, re
 
     assert re.search(reason, summary["stop_reason"])
     assert summary["boxes_placed"] == 0
-    before, burst, after = split_at_quick_stop(log)
-    assert before, "the run sent commands before the fault"
-    assert len(burst) == 6, "every drive got a quick stop"
-    assert after == [], f"frames sent after the quick stop: {after}"
+    assert_safe_stop(log)
 
 
 def test_synthetic_camera_needs_dry_run(real, first_fit, fast_calibration):
@@ -90,7 +87,7 @@ def test_cli_bad_inputs_exit_2(tmp_path):
     assert result.exit_code == 2 and "cannot open video source" in result.output
     result = runner.invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
                                   "--camera", "synthetic", "--dry-run", "--can-log", str(tmp_path / "x.txt")])
-    assert result.exit_code == 2 and "must be .asc or .blf" in result.output
+    assert result.exit_code == 2 and "must be .log (candump), .asc or .blf" in result.output
 
 
 @pytest.mark.slow

@@ -8,16 +8,18 @@ import numpy as np
 import pytest
 
 from hardware.can import cia402 as c
+from hardware.can.bus import BusConfig
 from hardware.cell import open_cell
 from hardware.errors import BusError, SafetyStop
 from hardware.safety import TargetGuard, Watchdog
-from tests.hardware.buslog import sent_frames, split_at_quick_stop
+from tests.hardware.buslog import assert_safe_stop, sent_frames
 
 
 @pytest.fixture
 def cell(fast_calibration, arm, channel, tmp_path):
     log = tmp_path / "bus.asc"
-    cell = open_cell(fast_calibration, arm, "virtual", channel, dry_run=True, can_log=str(log))
+    cell = open_cell(fast_calibration, arm, BusConfig("virtual", channel, 500000, "test"), dry_run=True,
+                     can_log=str(log))
     cell.log = log
     yield cell
     cell.close()
@@ -31,9 +33,9 @@ def test_move_reaches_target_and_the_simulated_tool_follows(cell, fast_calibrati
     position, _ = cell.sim.tool_pose()
     expected, _ = arm.tool_pose(target)
     assert np.linalg.norm(position - expected) < 1e-3
-    cell.gripper.set(True)
+    cell.suction(True)
     assert cell.sim.gripper.suction and cell.gripper.vacuum
-    cell.gripper.set(False)
+    cell.suction(False)
     assert not cell.sim.gripper.suction
 
 
@@ -53,8 +55,7 @@ def test_no_motion_unless_every_drive_is_enabled(cell, fast_calibration):
     with pytest.raises(SafetyStop, match="elbow_joint.*not enabled"):
         cell.driver.move(fast_calibration.home + 0.2)
     cell.close()
-    _, burst, after = split_at_quick_stop(cell.log)
-    assert len(burst) == 6 and after == []
+    assert_safe_stop(cell.log, drives=6, commanded=False)
     # No set-point ever went out (this cell has not moved before).
     rpdo1 = [msg for msg in sent_frames(cell.log) if 0x200 < msg.arbitration_id < 0x280]
     assert rpdo1 and not any(msg.data[0] & c.CW_NEW_SETPOINT for msg in rpdo1)
@@ -96,8 +97,7 @@ def test_emergency_stop_quick_stops_every_drive_and_then_sends_nothing(cell, fas
     with pytest.raises(SafetyStop):
         cell.driver.check()
     cell.close()
-    before, burst, after = split_at_quick_stop(cell.log)
-    assert before and len(burst) == 6 and after == []
+    assert_safe_stop(cell.log)
 
 
 def test_watchdog_ages():
@@ -112,13 +112,13 @@ def test_watchdog_ages():
 
 
 def test_missing_drives_fail_start_with_a_clear_error(fast_calibration, arm, channel):
-    with pytest.raises(BusError, match="shoulder_pan_joint.*no heartbeat"):
-        open_cell(fast_calibration, arm, "virtual", channel, dry_run=False)
+    with pytest.raises(BusError, match=r"drive 'shoulder_pan_joint' \(node 1\): no boot-up message"):
+        open_cell(fast_calibration, arm, BusConfig("virtual", channel, 500000, "test"), dry_run=False)
 
 
 def test_bad_interface_is_a_bus_error(fast_calibration, arm):
     with pytest.raises(BusError, match="cannot open CAN interface 'nosuchbus'"):
-        open_cell(fast_calibration, arm, "nosuchbus", "x", dry_run=False)
+        open_cell(fast_calibration, arm, BusConfig("nosuchbus", "x", 500000, "test"), dry_run=False)
 
 
 def test_watchdog_resyncs_after_the_controller_was_away_but_still_catches_a_stall(cell, fast_calibration):

@@ -20,7 +20,7 @@ def drive_and_master(channel):
     drive_net.NOTIFIER_CYCLE = master_net.NOTIFIER_CYCLE = NOTIFIER_CYCLE_S
     drive_net.connect(interface="virtual", channel=channel)
     master_net.connect(interface="virtual", channel=channel)
-    drive = SimulatedDrive(drive_net, 7, position=0.25)
+    drive = SimulatedDrive(drive_net, 7, 1e5, position=0.25)
     drive.power_on()
     stop = threading.Event()
 
