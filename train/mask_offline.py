@@ -17,7 +17,7 @@ from tqdm import tqdm
 from pallet_suite.labelling.dataset import Record, ShardWriter, read_records
 from pallet_suite.labelling.labeller import Labeller
 from pallet_suite.labelling.states import Query, random_play
-from pallet_suite.masks.learned import Encoding, new_model
+from pallet_suite.masks.learned import encoding_for, new_model
 from pallet_suite.scenario import Scenario
 from train.mask_dataset import MaskDataset
 from train.mask_plots import plot_curves, plot_size_curve, write_history
@@ -65,7 +65,8 @@ def generate(scenario: Scenario, out: str | Path, count: int, seed: int = 0, wor
 
 
 def size_curve(source: str | Path, sizes: list[int], out: str | Path, epochs: int = 30,
-               config: TrainConfig | None = None, widths: tuple[int, ...] | None = None) -> list[dict]:
+               config: TrainConfig | None = None, widths: tuple[int, ...] | None = None,
+               net: str = "cells") -> list[dict]:
     """Train one model per dataset size (the first N labelled records) and score each on one common
     validation set (the validation split of all records); writes size_curve.{json,png} and one run
     folder per size under `out`."""
@@ -76,7 +77,7 @@ def size_curve(source: str | Path, sizes: list[int], out: str | Path, epochs: in
     everything = MaskDataset(scenario, capacity=len(records))
     everything.extend(records)
     common_val = everything.split("val")
-    encoding = Encoding.for_scenario(scenario)
+    encoding = encoding_for(scenario, net)
     rows = []
     for size in sizes:
         dataset = MaskDataset(scenario, capacity=max(size, 5))

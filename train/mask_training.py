@@ -1,10 +1,12 @@
 """Supervised training of the mask network on the feasible dataset: loss, metrics, schedule, early stop.
 
-The loss covers only cells where the box fits the pallet (the provider applies that geometry
-itself, so those cells need no learning): BCE, plus optionally a soft Dice term
+The loss covers only the cells the network must learn (`encoding.learnable`: where the box fits
+the pallet, and for the per-cell network also not decided by the paper's shortcuts): BCE, plus optionally a soft Dice term
 (`dice_weight`), which weighs the few feasible cells of a crowded pallet as much as the many of an
 empty one. Validation reports IoU, precision and recall of the thresholded, geometry-restricted
-map, pooled over all cells of the validation records (the paper's IoU), optionally only the newest
+map, pooled over all cells of the validation records (the paper's IoU), and the false-positive and
+false-negative rates over the cells only physics decides (fit, off the floor, at least 25 %
+supported: `physics_fpr`, `physics_fnr`), optionally only the newest
 `max_val_records` of them (online learning caps it so validation does not grow with the FIFO).
 The learning rate follows a cosine schedule over the call's epochs; training stops early when
 validation IoU has not risen by `min_delta` for `patience` epochs, and the best weights are
@@ -28,8 +30,10 @@ from tqdm import tqdm
 
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import Record
-from pallet_suite.masks.learned import CORNER_CHANNELS, SIZE_CHANNELS, Encoding, save_checkpoint
-from pallet_suite.masks.unet import MaskUNet
+from pallet_suite.masks.cellnet import CellEncoding, CellMaskNet, decided
+from pallet_suite.masks.learned import (CORNER_CHANNELS, SIZE_CHANNELS, Encoding, MaskEncoding, MaskNet,
+                                        save_checkpoint)
+from pallet_suite.scenario import Scenario
 from train.mask_dataset import MaskDataset
 
 
@@ -62,6 +66,8 @@ class EpochMetrics:
     recall: float
     lr: float
     seconds: float
+    physics_fpr: float = float("nan")
+    physics_fnr: float = float("nan")
 
 
 @dataclass
@@ -90,10 +96,17 @@ def mask_loss(logits: torch.Tensor, target: torch.Tensor, fits: torch.Tensor, di
     return loss
 
 
-def _batch(encoding: Encoding, records: Sequence[Record]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _batch(encoding: MaskEncoding, records: Sequence[Record]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     inputs, fits = encoding.encode_batch([(r.query.state, r.query.box, r.query.orientation) for r in records])
     target = torch.from_numpy(np.stack([r.label for r in records]).astype(np.float32))
     return inputs, target, torch.from_numpy(fits)
+
+
+def physics_cells(scenario: Scenario, records: Sequence[Record]) -> torch.Tensor:
+    """bool[B, L, W]: cells where the box fits and neither shortcut decides (what needs physics)."""
+    inputs, fits = CellEncoding.for_scenario(scenario).encode_batch(
+        [(r.query.state, r.query.box, r.query.orientation) for r in records])
+    return torch.from_numpy(fits) & ~decided(inputs)[0]
 
 
 def _mirror_corners(grid: torch.Tensor, dim: int, extent: int) -> torch.Tensor:
@@ -148,36 +161,49 @@ def augment(inputs: torch.Tensor, target: torch.Tensor, fits: torch.Tensor,
             torch.stack([o[2] for o in out]))
 
 
-def evaluate(model: MaskUNet, encoding: Encoding, records: Sequence[Record], batch_size: int = 64,
+def evaluate(model: MaskNet, encoding: MaskEncoding, records: Sequence[Record], batch_size: int = 64,
              dice_weight: float = 0.0) -> dict[str, float]:
-    """Loss, IoU, precision and recall of the geometry-restricted map (logit > 0) over `records`."""
+    """Loss, IoU, precision and recall of the geometry-restricted map (logit > 0) over `records`, and
+    the false-positive / false-negative rates over the cells only physics decides."""
     model.eval()
     tp = fp = fn = 0
+    physics_fp = physics_neg = physics_fn = physics_pos = 0
     loss_sum = 0.0
     with torch.inference_mode():
         for start in range(0, len(records), batch_size):
-            inputs, target, fits = _batch(encoding, records[start:start + batch_size])
+            chunk = records[start:start + batch_size]
+            inputs, target, fits = _batch(encoding, chunk)
             logits = model(inputs)
-            loss_sum += float(mask_loss(logits, target, fits, dice_weight)) * len(inputs)
+            loss_sum += float(mask_loss(logits, target, encoding.learnable(inputs, fits), dice_weight)) * len(inputs)
             pred = (logits > 0) & fits
             truth = target.bool()
             tp += int((pred & truth).sum())
             fp += int((pred & ~truth).sum())
             fn += int((~pred & truth).sum())
+            hard = physics_cells(encoding.scenario if isinstance(encoding, CellEncoding) else chunk[0].query.state.scenario,
+                                 chunk)
+            physics_fp += int((pred & ~truth & hard).sum())
+            physics_neg += int((~truth & hard).sum())
+            physics_fn += int((~pred & truth & hard).sum())
+            physics_pos += int((truth & hard).sum())
     return {"loss": loss_sum / max(len(records), 1),
             "iou": tp / (tp + fp + fn) if tp + fp + fn else 1.0,
             "precision": tp / (tp + fp) if tp + fp else 1.0,
-            "recall": tp / (tp + fn) if tp + fn else 1.0}
+            "recall": tp / (tp + fn) if tp + fn else 1.0,
+            "physics_fpr": physics_fp / physics_neg if physics_neg else 0.0,
+            "physics_fnr": physics_fn / physics_pos if physics_pos else 0.0}
 
 
-def train_mask(model: MaskUNet, dataset: MaskDataset, epochs: int, config: TrainConfig = TrainConfig(),
-               encoding: Encoding | None = None, optimizer: torch.optim.Optimizer | None = None,
+def train_mask(model: MaskNet, dataset: MaskDataset, epochs: int, config: TrainConfig = TrainConfig(),
+               encoding: MaskEncoding | None = None, optimizer: torch.optim.Optimizer | None = None,
                checkpoint: str | Path | None = None, progress: bool = True,
                on_epoch: Callable[[EpochMetrics], None] | None = None) -> TrainResult:
     """Train `model` in place on the dataset's training split for up to `epochs`; best weights are kept."""
     if epochs < 1:
         raise PalletError(f"epochs must be at least 1, got {epochs}")
-    encoding = encoding or Encoding.for_scenario(dataset.scenario)
+    if encoding is None:
+        kind = CellEncoding if isinstance(model, CellMaskNet) else Encoding
+        encoding = kind.for_scenario(dataset.scenario)
     train, val = dataset.split("train"), dataset.split("val")
     if config.max_val_records is not None:
         val = val[-config.max_val_records:]
@@ -202,9 +228,9 @@ def train_mask(model: MaskUNet, dataset: MaskDataset, epochs: int, config: Train
         for step in range(steps):
             idx = order[step * config.batch_size:(step + 1) * config.batch_size]
             inputs, target, fits = _batch(encoding, [train[i] for i in idx])
-            if config.augment:
+            if config.augment and isinstance(encoding, Encoding):
                 inputs, target, fits = augment(inputs, target, fits, rng)
-            loss = mask_loss(model(inputs), target, fits, config.dice_weight)
+            loss = mask_loss(model(inputs), target, encoding.learnable(inputs, fits), config.dice_weight)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -215,11 +241,12 @@ def train_mask(model: MaskUNet, dataset: MaskDataset, epochs: int, config: Train
         scores = evaluate(model, encoding, val, config.eval_batch_size, config.dice_weight)
         metrics = EpochMetrics(epoch, float(np.mean(losses)), scores["loss"], scores["iou"], scores["precision"],
                                scores["recall"], float(optimizer.param_groups[0]["lr"]),
-                               time.perf_counter() - started)
+                               time.perf_counter() - started, scores["physics_fpr"], scores["physics_fnr"])
         result.history.append(metrics)
         if progress:
             bar.write(f"epoch {epoch}: train loss {metrics.train_loss:.4f}  val loss {metrics.val_loss:.4f}  "
-                      f"IoU {metrics.iou:.4f}  precision {metrics.precision:.4f}  recall {metrics.recall:.4f}")
+                      f"IoU {metrics.iou:.4f}  precision {metrics.precision:.4f}  recall {metrics.recall:.4f}  "
+                      f"physics-cell FPR {metrics.physics_fpr:.4f}")
         if on_epoch is not None:
             on_epoch(metrics)
         if metrics.iou > best_iou + config.min_delta or best_state is None:

@@ -39,7 +39,7 @@ from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.farm import LabelFarm
 from pallet_suite.labelling.states import Query
-from pallet_suite.masks.learned import Encoding, LearnedMask, load_checkpoint, new_model, save_checkpoint
+from pallet_suite.masks.learned import LearnedMask, encoding_for, load_checkpoint, new_model, save_checkpoint
 from pallet_suite.scenario import Scenario
 from train.envs import marginal_action_mask
 from train.mask_dataset import DEFAULT_CAPACITY, MaskDataset
@@ -61,6 +61,7 @@ class OnlineMaskConfig:
     capacity: int = DEFAULT_CAPACITY
     val_records: int = 512
     max_passes: int = 12
+    net: str = "cells"
 
     def __post_init__(self) -> None:
         for name in ("samples_per_update", "batch_size", "label_workers", "val_records", "max_passes"):
@@ -72,6 +73,7 @@ class OnlineMaskConfig:
         """Settings written before the sample budget (epochs x batches per epoch, whole-split validation)
         in today's terms: the samples one such update spent once the dataset was large, and validation
         on the whole split. Other settings pass through unchanged."""
+        settings = {"net": "unet3d", **settings}  # runs from before the per-cell network used the U-Net
         legacy = {"epochs", "max_batches", "min_batches"}
         if not legacy & set(settings):
             return dict(settings)
@@ -192,7 +194,7 @@ class OnlineMask:
 
     def __init__(self, scenario: Scenario, config: OnlineMaskConfig = OnlineMaskConfig(), seed: int = 0) -> None:
         self.scenario, self.config, self.seed = scenario, config, seed
-        self.encoding = Encoding.for_scenario(scenario)
+        self.encoding = encoding_for(scenario, config.net)
         self.model = new_model(self.encoding, seed=seed)
         self.provider = LearnedMask(self.model, self.encoding)
         self.dataset = MaskDataset(scenario, config.capacity)
@@ -240,8 +242,9 @@ class OnlineMask:
         """Restore what `save` wrote: the saved network (its own widths, whatever today's default), the
         optimiser over it and the dataset; `provider` keeps serving, now with the restored network."""
         folder = Path(folder)
-        model, _, meta = load_checkpoint(folder, self.scenario)
+        model, encoding, meta = load_checkpoint(folder, self.scenario)
         self.model = self.provider.model = model.eval()
+        self.encoding = self.provider.encoding = encoding
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=self.config.lr, weight_decay=1e-5)
         self.updates = int(meta.get("updates", 0))
         if (folder / OPTIMIZER_FILE).is_file():

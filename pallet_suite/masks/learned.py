@@ -1,4 +1,9 @@
-"""The `learned` mask: the 3D U-Net's L x W map for the chosen box, thresholded, within the pallet's geometry.
+"""The `learned` mask: a network's L x W map for the chosen box, thresholded, within the pallet's geometry.
+
+Two networks: the per-cell 2D CNN over support channels (`pallet_suite.masks.cellnet`, the default)
+and the paper's 3D U-Net over the voxel grid (`unet3d`, kept for the ablation). A checkpoint names
+its network (`network.kind`; checkpoints without one are U-Nets). The rest of this docstring is the
+U-Net's input.
 
 Input encoding (shared by training and inference through `Encoding.encode`), per voxel:
 
@@ -37,8 +42,10 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from pallet_suite.atomic import atomic_write
 from pallet_suite.boxes import Box
-from pallet_suite.errors import CheckpointError
+from pallet_suite.cells import MASK_CHANNELS
+from pallet_suite.errors import CheckpointError, PalletError
 from pallet_suite.masks.base import MaskProvider
+from pallet_suite.masks.cellnet import KIND, CellEncoding, CellMaskNet, CellNetConfig
 from pallet_suite.masks.unet import MaskUNet, UNetConfig
 from pallet_suite.pallet import PalletState
 from pallet_suite.scenario import Scenario
@@ -86,6 +93,14 @@ class Encoding:
             out[channel] = value
         return out, fits
 
+    @staticmethod
+    def learnable(inputs: torch.Tensor, fits: torch.Tensor) -> torch.Tensor:
+        """Cells the loss covers: every cell where the box fits (the U-Net learns the shortcuts too)."""
+        return fits
+
+    def to_meta(self) -> dict:
+        return {**asdict(self), "grid": list(self.grid)}
+
     def encode_batch(self, requests: Sequence[tuple[PalletState, Box, int]]) -> tuple[torch.Tensor, np.ndarray]:
         """(float32 tensor[B, CHANNELS, L, W, H], bool[B, L, W] fit maps)."""
         inputs = np.empty((len(requests), CHANNELS, *self.grid), dtype=np.float32)
@@ -95,12 +110,28 @@ class Encoding:
         return torch.from_numpy(inputs), fits
 
 
-def new_model(encoding: Encoding, widths: tuple[int, ...] | None = None, seed: int = 0) -> MaskUNet:
-    """A randomly initialised network for this grid (seeded, without touching torch's global generator)."""
-    config = UNetConfig(CHANNELS, encoding.grid[2]) if widths is None else UNetConfig(CHANNELS, encoding.grid[2],
-                                                                                       tuple(widths))
+NETS = ("cells", "unet3d")
+MaskNet = MaskUNet | CellMaskNet
+MaskEncoding = Encoding | CellEncoding
+
+
+def encoding_for(scenario: Scenario, net: str = "cells") -> MaskEncoding:
+    """The input encoding of network kind `net` for a scenario."""
+    if net not in NETS:
+        raise CheckpointError(f"unknown mask network '{net}' (known: {', '.join(NETS)})")
+    return CellEncoding.for_scenario(scenario) if net == "cells" else Encoding.for_scenario(scenario)
+
+
+def new_model(encoding: MaskEncoding, widths: tuple[int, ...] | None = None, seed: int = 0) -> MaskNet:
+    """A randomly initialised network for this encoding (seeded, without touching torch's global generator).
+
+    `widths`: the U-Net's channels per level, or (width,) of the per-cell network."""
     with torch.random.fork_rng():
         torch.manual_seed(seed)
+        if isinstance(encoding, CellEncoding):
+            return CellMaskNet(CellNetConfig() if widths is None else CellNetConfig(width=int(widths[0])))
+        config = UNetConfig(CHANNELS, encoding.grid[2]) if widths is None else UNetConfig(
+            CHANNELS, encoding.grid[2], tuple(widths))
         return MaskUNet(config)
 
 
@@ -109,7 +140,7 @@ class LearnedMask(MaskProvider):
 
     name = "learned"
 
-    def __init__(self, model: MaskUNet, encoding: Encoding, threshold: float = 0.5) -> None:
+    def __init__(self, model: MaskNet, encoding: MaskEncoding, threshold: float = 0.5) -> None:
         if not 0.0 < threshold < 1.0:
             raise ValueError(f"threshold must lie in (0, 1), got {threshold}")
         self.model, self.encoding, self.threshold = model.eval(), encoding, threshold
@@ -139,13 +170,13 @@ def _files(path: str | Path) -> tuple[Path, Path]:
     return folder / (path.name if path.suffix == ".pt" else WEIGHTS_FILE), folder / CONFIG_FILE
 
 
-def save_checkpoint(path: str | Path, model: MaskUNet, encoding: Encoding, threshold: float = 0.5,
+def save_checkpoint(path: str | Path, model: MaskNet, encoding: MaskEncoding, threshold: float = 0.5,
                     extra: dict | None = None) -> Path:
     """Write weights (plain state dict) and JSON config into folder `path`, each file atomically."""
     weights, config = _files(path)
     weights.parent.mkdir(parents=True, exist_ok=True)
     meta = {"format": FORMAT, "network": model.config.to_dict(),
-            "encoding": {**asdict(encoding), "grid": list(encoding.grid)}, "threshold": threshold,
+            "encoding": encoding.to_meta(), "threshold": threshold,
             **(extra or {})}
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
     atomic_write(weights, lambda handle: torch.save(state, handle))
@@ -153,27 +184,38 @@ def save_checkpoint(path: str | Path, model: MaskUNet, encoding: Encoding, thres
     return weights.parent
 
 
-def load_checkpoint(path: str | Path, scenario: Scenario | None = None) -> tuple[MaskUNet, Encoding, dict]:
+def load_checkpoint(path: str | Path, scenario: Scenario | None = None) -> tuple[MaskNet, MaskEncoding, dict]:
     """(model, encoding, config) from a checkpoint; CheckpointError if missing, unreadable or for another grid."""
     weights, config = _files(path)
     if not weights.is_file() or not config.is_file():
         raise CheckpointError(f"mask checkpoint not found: {path} (needs {WEIGHTS_FILE} and {CONFIG_FILE})")
     try:
         meta = json.loads(config.read_text())
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"format {meta.get('format')!r}, expected {FORMAT!r}")
-        enc = meta["encoding"]
-        encoding = Encoding(tuple(int(g) for g in enc["grid"]), float(enc["density_scale"]),
-                            float(enc["rigidity_scale"]))
-        network = UNetConfig.from_dict(meta["network"])
-    except (ValueError, KeyError, TypeError) as exc:
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            raise ValueError(f"format {meta.get('format') if isinstance(meta, dict) else meta!r}, expected {FORMAT!r}")
+        enc, kind = meta["encoding"], meta["network"].get("kind", "unet3d")
+        if kind == KIND:
+            from pallet_suite.scenario import parse_scenario
+
+            encoding = CellEncoding(tuple(int(g) for g in enc["grid"]), parse_scenario(enc["scenario"], "mask.json"))
+            network = CellNetConfig.from_dict(meta["network"])
+            expected = len(MASK_CHANNELS)
+        else:
+            encoding = Encoding(tuple(int(g) for g in enc["grid"]), float(enc["density_scale"]),
+                                float(enc["rigidity_scale"]))
+            network = UNetConfig.from_dict(meta["network"])
+            expected = CHANNELS
+        threshold = float(meta.get("threshold", 0.5))
+        if not 0.0 < threshold < 1.0:
+            raise ValueError(f"threshold {threshold} outside (0, 1)")
+    except (ValueError, KeyError, TypeError, AttributeError, PalletError) as exc:
         raise CheckpointError(f"{config}: not a mask checkpoint config ({exc})") from None
-    if network.in_channels != CHANNELS:
-        raise CheckpointError(f"{config}: network takes {network.in_channels} channels, this code encodes {CHANNELS}")
+    if network.in_channels != expected:
+        raise CheckpointError(f"{config}: network takes {network.in_channels} channels, this code encodes {expected}")
     if scenario is not None and encoding.grid != scenario.grid_shape:
         raise CheckpointError(f"{path}: trained for a {'x'.join(map(str, encoding.grid))} grid, the scenario "
                               f"'{scenario.name}' has {'x'.join(map(str, scenario.grid_shape))}")
-    model = MaskUNet(network)
+    model = CellMaskNet(network) if kind == KIND else MaskUNet(network)
     try:
         state = torch.load(weights, map_location="cpu", weights_only=True)
         model.load_state_dict(state)
@@ -183,10 +225,10 @@ def load_checkpoint(path: str | Path, scenario: Scenario | None = None) -> tuple
 
 
 def make_learned_mask(scenario: Scenario, checkpoint: str | Path | None = None, seed: int = 0,
-                      threshold: float | None = None) -> LearnedMask:
-    """The `learned` provider: from a checkpoint, or a seeded random network when there is none."""
+                      threshold: float | None = None, net: str = "cells") -> LearnedMask:
+    """The `learned` provider: from a checkpoint, or a seeded random network of kind `net` when there is none."""
     if checkpoint is None:
-        encoding = Encoding.for_scenario(scenario)
+        encoding = encoding_for(scenario, net)
         return LearnedMask(new_model(encoding, seed=seed), encoding, 0.5 if threshold is None else threshold)
     model, encoding, meta = load_checkpoint(checkpoint, scenario)
     return LearnedMask(model, encoding, float(meta.get("threshold", 0.5)) if threshold is None else threshold)

@@ -37,10 +37,11 @@ def test_encoding_channels(paper, pile):
     assert np.allclose(x[4:, 5, 5, 5], [6 / 25, 6 / 25, 4 / 20, 500 / 5000, 0.5 / 3])
 
 
-def test_random_provider_is_seeded_and_stays_in_geometry(paper, pile):
-    a = make_learned_mask(paper, seed=3)
-    b = make_learned_mask(paper, seed=3)
-    c = make_learned_mask(paper, seed=4)
+@pytest.mark.parametrize("net", ["cells", "unet3d"])
+def test_random_provider_is_seeded_and_stays_in_geometry(paper, pile, net):
+    a = make_learned_mask(paper, seed=3, net=net)
+    b = make_learned_mask(paper, seed=3, net=net)
+    c = make_learned_mask(paper, seed=4, net=net)
     requests = [(pile, SOFT6, o) for o in range(6)]
     maps = a.feasible_batch(requests)
     assert maps.shape == (6, 25, 25) and maps.dtype == bool
@@ -50,8 +51,9 @@ def test_random_provider_is_seeded_and_stays_in_geometry(paper, pile):
         assert not (m & ~state.feasible_space(state.extent(box, o))).any()
 
 
-def test_batch_equals_single_requests(paper, pile):
-    mask = make_learned_mask(paper, seed=1)
+@pytest.mark.parametrize("net", ["cells", "unet3d"])
+def test_batch_equals_single_requests(paper, pile, net):
+    mask = make_learned_mask(paper, seed=1, net=net)
     requests = [(pile, SOFT6, 0), (PalletState(paper), HARD6, 2), (pile, SOFT4, 5)]
     logits, _ = mask.logits(requests)
     for i, request in enumerate(requests):
@@ -69,8 +71,9 @@ def test_threshold_controls_the_map(paper, pile):
     assert not LearnedMask(model, encoding, 0.5).feasible(pile, SOFT6, 0).any()
 
 
-def test_checkpoint_round_trip_through_registry(paper, pile, tmp_path):
-    mask = make_learned_mask(paper, seed=5)
+@pytest.mark.parametrize("net", ["cells", "unet3d"])
+def test_checkpoint_round_trip_through_registry(paper, pile, tmp_path, net):
+    mask = make_learned_mask(paper, seed=5, net=net)
     save_checkpoint(tmp_path / "ck", mask.model, mask.encoding, threshold=0.4)
     for path in (tmp_path / "ck", tmp_path / "ck" / "mask.pt"):
         loaded = make_mask("learned", paper, checkpoint=path)
@@ -78,15 +81,16 @@ def test_checkpoint_round_trip_through_registry(paper, pile, tmp_path):
         assert np.allclose(loaded.logits([(pile, SOFT6, 0)])[0], mask.logits([(pile, SOFT6, 0)])[0])
 
 
-def test_checkpoint_errors(paper, quick, tmp_path):
+@pytest.mark.parametrize("net, key, value", [("unet3d", "widths", [8, 16]), ("cells", "width", 8)])
+def test_checkpoint_errors(paper, quick, tmp_path, net, key, value):
     with pytest.raises(CheckpointError, match="not found"):
         make_learned_mask(paper, checkpoint=tmp_path / "missing")
-    mask = make_learned_mask(paper)
+    mask = make_learned_mask(paper, net=net)
     folder = save_checkpoint(tmp_path / "ck", mask.model, mask.encoding)
     with pytest.raises(CheckpointError, match="grid"):
         make_learned_mask(quick, checkpoint=folder)
     config = json.loads((folder / "mask.json").read_text())
-    config["network"]["widths"] = [8, 16]
+    config["network"][key] = value
     (folder / "mask.json").write_text(json.dumps(config))
     with pytest.raises(CheckpointError, match="do not load"):
         load_checkpoint(folder)
@@ -120,7 +124,7 @@ def test_learned_mask_drives_the_env(quick, tmp_path):
 
     import pallet_suite  # noqa: F401  (registers the env)
 
-    mask = make_learned_mask(quick, seed=2)
+    mask = make_learned_mask(quick, seed=2, net="unet3d")
     with torch.no_grad():
         mask.model.head.bias.fill_(50.0)  # an open map: every fitting cell allowed
     folder = save_checkpoint(tmp_path / "ck", mask.model, mask.encoding)

@@ -82,12 +82,19 @@ def test_mask_train_command_writes_the_run_folder(quick, tmp_path):
     generate(quick, tmp_path / "shards", 10, seed=4)
     out = tmp_path / "run"
     result = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(out), "--epochs", "2",
-                                       "--batch-size", "4", "--widths", "4,8", "--threads", "1", "--json"])
+                                       "--batch-size", "4", "--mask-net", "unet3d", "--widths", "4,8", "--threads",
+                                       "1", "--json"])
     assert result.exit_code == 0, result.output
     assert {"mask.pt", "mask.json", "metrics.csv", "curves.png", "compare.png", "train.json"} <= \
         {p.name for p in out.iterdir()}
     assert len((out / "metrics.csv").read_text().splitlines()) == 3
     assert make_learned_mask(quick, checkpoint=out).model.config.widths == (4, 8)
+    cells = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(tmp_path / "cells"),
+                                      "--epochs", "2", "--batch-size", "4", "--widths", "8", "--threads", "1",
+                                      "--json"])
+    assert cells.exit_code == 0, cells.output
+    assert make_learned_mask(quick, checkpoint=tmp_path / "cells").model.config.width == 8
+    assert "physics_fpr" in cells.output
     bad = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(out), "--widths", "a"])
     assert bad.exit_code == 2 and "widths" in bad.output
 
@@ -136,3 +143,18 @@ def test_validation_can_be_capped_to_the_newest_records(quick):
     newest = evaluate(model, encoding, dataset.split("val")[-3:])
     whole = evaluate(model, encoding, dataset.split("val"))
     assert result.best.iou == pytest.approx(newest["iou"]) and newest["iou"] != pytest.approx(whole["iou"])
+
+
+def test_cell_network_learns_where_physics_decides(quick):
+    """The per-cell network trains only on the cells the shortcuts leave open, and gets better there."""
+    from pallet_suite.masks.learned import encoding_for
+
+    torch.set_num_threads(1)
+    dataset = MaskDataset(quick)
+    dataset.extend(geometric_records(quick, 150, seed=3))
+    encoding = encoding_for(quick, "cells")
+    model = new_model(encoding, seed=1)
+    before = evaluate(model, encoding, dataset.split("val"))
+    result = train_mask(model, dataset, 6, TrainConfig(batch_size=16, lr=1e-2, patience=6), encoding, progress=False)
+    assert result.best.iou > before["iou"] and result.best.iou > 0.9
+    assert 0.0 <= result.best.physics_fpr < 0.2

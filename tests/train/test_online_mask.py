@@ -80,7 +80,8 @@ def test_settings_from_before_the_sample_budget_migrate():
            "capacity": 16000, "min_batches": 24}
     config = OnlineMaskConfig(**OnlineMaskConfig.migrate(old))
     assert config.samples_per_update == 3 * 16 * 32 and config.val_records == 16000 and config.label_workers == 1
-    assert OnlineMaskConfig.migrate({"samples_per_update": 7}) == {"samples_per_update": 7}
+    assert OnlineMaskConfig.migrate({"samples_per_update": 7}) == {"net": "unet3d", "samples_per_update": 7}
+    assert OnlineMaskConfig.migrate({"net": "cells"}) == {"net": "cells"}
 
 
 def test_bad_config_is_refused():

@@ -1,4 +1,4 @@
-"""`pallet mask-train DATA --out CKPT`: train the mask U-Net on physics-labelled records.
+"""`pallet mask-train DATA --out CKPT`: train the mask network (per-cell 2D CNN or 3D U-Net) on physics labels.
 
 DATA is a labelling shard folder or file, or a saved feasible dataset; the scenario comes with it.
 The run folder CKPT receives the checkpoint (mask.pt + mask.json), metrics.csv, curves.png and
@@ -24,22 +24,26 @@ import click
 @click.option("--patience", default=4, show_default=True, type=click.IntRange(1), help="Early-stopping epochs.")
 @click.option("--capacity", default=16000, show_default=True, type=click.IntRange(5), help="FIFO capacity.")
 @click.option("--limit", default=None, type=click.IntRange(5), help="Use only the first N labelled records.")
-@click.option("--widths", default="6,12,24", show_default=True, help="U-Net channels per level.")
+@click.option("--mask-net", "net", default="cells", show_default=True, type=click.Choice(["cells", "unet3d"]),
+              help="cells: per-cell 2D CNN over support channels; unet3d: the paper's 3D U-Net.")
+@click.option("--widths", default=None, help="Channels: U-Net per level (default 6,12,24) or the per-cell width (32).")
 @click.option("--threads", default=2, show_default=True, type=click.IntRange(1), help="Torch threads.")
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option("--json", "as_json", is_flag=True, help="Print the best epoch's metrics as JSON.")
 def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dice_weight: float, patience: int,
-               capacity: int, limit: int | None, widths: str, threads: int, seed: int, as_json: bool) -> None:
+               capacity: int, limit: int | None, net: str, widths: str | None, threads: int, seed: int,
+               as_json: bool) -> None:
     """Train the learned action mask on labelled DATA and write the run folder OUT."""
     import torch
 
     from pallet_suite.errors import PalletError
     from pallet_suite.labelling.dataset import read_records
-    from pallet_suite.masks.learned import Encoding, LearnedMask, new_model
+    from pallet_suite.masks.learned import LearnedMask, encoding_for, new_model
     from train.mask_dataset import MaskDataset
     from train.mask_plots import plot_comparison, plot_curves, write_history
     from train.mask_training import TrainConfig, train_mask
 
+    widths = widths or ("32" if net == "cells" else "6,12,24")
     try:
         width_list = tuple(int(w) for w in widths.split(","))
     except ValueError:
@@ -53,7 +57,7 @@ def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dic
     dataset.extend(records)
     click.echo(f"{len(dataset)} labelled records ({len(dataset.split('train'))} train, "
                f"{len(dataset.split('val'))} validation), scenario '{scenario.name}'", err=True)
-    encoding = Encoding.for_scenario(scenario)
+    encoding = encoding_for(scenario, net)
     model = new_model(encoding, width_list, seed=seed)
     run = Path(out)
     config = TrainConfig(batch_size=batch_size, lr=lr, dice_weight=dice_weight, patience=patience, seed=seed)
@@ -64,13 +68,14 @@ def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dic
     val = dataset.split("val")
     plot_comparison(LearnedMask(model, encoding), val[:: max(1, len(val) // 4)][:4], run / "compare.png")
     (run / "train.json").write_text(json.dumps({"data": str(data), "records": len(dataset),
-                                                "config": asdict(config), "widths": list(width_list),
+                                                "config": asdict(config), "net": net, "widths": list(width_list),
                                                 **result.as_dict()}, indent=2))
     best = result.best
     if as_json:
         click.echo(json.dumps({"checkpoint": str(run), "records": len(dataset), "epochs": len(result.history),
-                               "iou": best.iou, "precision": best.precision, "recall": best.recall,
+                               "net": net, "iou": best.iou, "precision": best.precision, "recall": best.recall,
+                               "physics_fpr": best.physics_fpr, "physics_fnr": best.physics_fnr,
                                "best_epoch": best.epoch}))
     else:
         click.echo(f"best epoch {best.epoch}: IoU {best.iou:.4f}  precision {best.precision:.4f}  "
-                   f"recall {best.recall:.4f}  -> {run}")
+                   f"recall {best.recall:.4f}  physics-cell FPR {best.physics_fpr:.4f}  -> {run}")

@@ -1,0 +1,112 @@
+"""The per-cell mask network: a small 2D CNN over the support channels of one option, one logit per cell.
+
+Where the 3D U-Net reads the voxel grid and must find, for every corner, the window-maximum of the
+heightmap under an up-to-8x8 footprint, this network is handed what decides stability per corner
+(`pallet_suite.cells`: support ratio, supported corners, support of each footprint half, rigidity
+and density of the tops below, the weakest box in the columns under the footprint, the box's own
+mass, rigidity and extent) and only learns how they combine; two 3x3 layers give it the
+neighbourhood. About 17k parameters; a forward pass for a whole buffer costs a few milliseconds on
+one core.
+
+The paper's two shortcuts are fixed, not learnt: a box resting on the pallet floor is stable, a box
+with under 25 % of its footprint supported is not (`decided`). Training leaves those cells out of
+the loss (`learnable`), and the network's logit there is replaced by a large fixed one, so labels
+and predictions agree on them by construction.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+from pallet_suite.boxes import Box
+from pallet_suite.cells import MASK_CHANNELS, NAMES, OptionEncoder
+from pallet_suite.pallet import PalletState
+from pallet_suite.scenario import Scenario
+
+KIND = "cells"
+MIN_SUPPORT = 0.25
+FIXED_LOGIT = 20.0
+FLOOR = MASK_CHANNELS.index(NAMES.index("floor"))
+SUPPORT = MASK_CHANNELS.index(NAMES.index("support"))
+
+
+@dataclass(frozen=True)
+class CellNetConfig:
+    """Input channels and hidden width of the per-cell mask network."""
+
+    in_channels: int = len(MASK_CHANNELS)
+    width: int = 32
+    kind: str = KIND
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "CellNetConfig":
+        return cls(int(data["in_channels"]), int(data["width"]))
+
+
+def decided(inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(bool[B, L, W] cells the shortcuts decide, bool[B, L, W] their verdict) for encoded inputs."""
+    floor = inputs[:, FLOOR] > 0.5
+    low = inputs[:, SUPPORT] < MIN_SUPPORT
+    return floor | low, floor
+
+
+class CellMaskNet(nn.Module):
+    """Encoded options float32[B, C, L, W] -> logits float32[B, L, W], shortcuts fixed."""
+
+    def __init__(self, config: CellNetConfig = CellNetConfig()) -> None:
+        super().__init__()
+        self.config = config
+        w = config.width
+        self.body = nn.Sequential(nn.Conv2d(config.in_channels, w, 3, padding=1), nn.ReLU(),
+                                  nn.Conv2d(w, w, 3, padding=1), nn.ReLU(), nn.Conv2d(w, w, 1), nn.ReLU(),
+                                  nn.Conv2d(w, 1, 1))
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        logits = self.body(inputs).squeeze(1)
+        fixed, verdict = decided(inputs)
+        return torch.where(fixed, torch.where(verdict, FIXED_LOGIT, -FIXED_LOGIT).to(logits.dtype), logits)
+
+
+@dataclass(frozen=True)
+class CellEncoding:
+    """How a (pallet state, box, orientation) request becomes the per-cell network's input."""
+
+    grid: tuple[int, int, int]
+    scenario: Scenario
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario) -> "CellEncoding":
+        return cls(scenario.grid_shape, scenario)
+
+    @property
+    def encoder(self) -> OptionEncoder:
+        return OptionEncoder(self.scenario)
+
+    def encode(self, state: PalletState, box: Box, orientation: int) -> tuple[np.ndarray, np.ndarray]:
+        """(float32[C, L, W] input, bool[L, W] cells where the box fits)."""
+        channels, fits = self.encoder.encode(state, box, orientation)
+        return channels[list(MASK_CHANNELS)], fits
+
+    def encode_batch(self, requests: Sequence[tuple[PalletState, Box, int]]) -> tuple[torch.Tensor, np.ndarray]:
+        encoder = self.encoder
+        inputs = np.empty((len(requests), len(MASK_CHANNELS), *self.grid[:2]), dtype=np.float32)
+        fits = np.empty((len(requests), *self.grid[:2]), dtype=bool)
+        for i, (state, box, orientation) in enumerate(requests):
+            channels, fits[i] = encoder.encode(state, box, orientation)
+            inputs[i] = channels[list(MASK_CHANNELS)]
+        return torch.from_numpy(inputs), fits
+
+    @staticmethod
+    def learnable(inputs: torch.Tensor, fits: torch.Tensor) -> torch.Tensor:
+        """Cells the loss covers: where the box fits and the shortcuts do not decide."""
+        return fits & ~decided(inputs)[0]
+
+    def to_meta(self) -> dict:
+        return {"kind": KIND, "grid": list(self.grid), "scenario": self.scenario.to_dict()}

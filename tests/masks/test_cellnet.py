@@ -1,0 +1,59 @@
+"""The per-cell mask network: channels, the paper's shortcuts fixed, the loss only where physics decides."""
+import numpy as np
+import pytest
+import torch
+
+from pallet_suite.cells import CHANNELS, MASK_CHANNELS, NAMES, OptionEncoder
+from pallet_suite.masks.cellnet import CellEncoding, CellMaskNet, decided
+from pallet_suite.masks.learned import make_learned_mask
+from pallet_suite.pallet import PalletState
+from tests.conftest import HARD6, SOFT4, SOFT6
+
+
+@pytest.fixture()
+def pile(paper):
+    state = PalletState(paper)
+    state.place(SOFT6, 0, 0, 0)
+    state.place(HARD6, 0, 6, 0)
+    return state
+
+
+def test_option_channels_describe_the_support(paper, pile):
+    channels, fits = OptionEncoder(paper).encode(pile, HARD6, 0)
+    assert channels.shape == (CHANNELS, 25, 25) and fits.shape == (25, 25)
+    c = {name: channels[i] for i, name in enumerate(NAMES)}
+    assert c["floor"][12, 12] == 1 and c["support"][12, 12] == 1          # open floor
+    assert c["support"][0, 0] == 1 and c["floor"][0, 0] == 0              # fully on the soft box
+    assert c["top_rigidity_mean"][0, 0] == pytest.approx(0.5 / 3)
+    assert c["on_soft"][0, 0] == 1 and c["on_hard"][6, 0] == 1
+    assert c["support"][0, 3] == pytest.approx(0.5)                       # half over the soft box's top
+    assert c["support_y_low"][0, 3] == pytest.approx(1.0) and c["support_y_high"][0, 3] == 0
+    assert c["mass"][12, 12] == pytest.approx(5000 * 216 / (5000 * 288))  # 6x6x6 hard over the 8x6x6 hard
+    assert not fits[24, 24] and channels[:, 24, 24].sum() == 0
+
+
+def test_shortcuts_are_fixed_in_predictions(paper, pile):
+    mask = make_learned_mask(paper, seed=0)
+    with torch.no_grad():
+        mask.model.body[-1].bias.fill_(-50.0)  # the network says "unstable" everywhere
+    allowed = mask.feasible(pile, HARD6, 0)
+    inputs, fits = CellEncoding.for_scenario(paper).encode_batch([(pile, HARD6, 0)])
+    fixed, verdict = decided(inputs)
+    assert np.array_equal(allowed, (verdict[0].numpy() & fits[0]))  # only the floor cells remain
+    assert allowed[12, 12] and not allowed[0, 0]
+    with torch.no_grad():
+        mask.model.body[-1].bias.fill_(50.0)
+    allowed = mask.feasible(pile, SOFT4, 0)
+    assert allowed[0, 0] and not allowed[0, 5]  # 1 of 6 columns on the box top: under 25 % support
+
+
+def test_learnable_cells_exclude_shortcuts(paper, pile):
+    inputs, fits = CellEncoding.for_scenario(paper).encode_batch([(pile, HARD6, 0)])
+    learn = CellEncoding.learnable(inputs, torch.from_numpy(fits))[0]
+    assert learn[0, 0] and not learn[12, 12] and not learn[24, 24]
+
+
+def test_network_is_small_and_fast_enough(paper):
+    net = CellMaskNet()
+    assert sum(p.numel() for p in net.parameters()) < 40_000
+    assert net(torch.zeros(3, len(MASK_CHANNELS), 25, 25)).shape == (3, 25, 25)
