@@ -8,8 +8,6 @@ normal interval (mean +- 1.96 standard errors), under `<key>_ci95` as [low, high
 from __future__ import annotations
 
 import math
-import multiprocessing
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Iterator
 
@@ -19,6 +17,7 @@ from tqdm import tqdm
 from pallet_suite.errors import PalletError
 from pallet_suite.planners.base import Planner
 from pallet_suite.planners.rollout import EpisodeStats, run_episode
+from pallet_suite.processes import context, die_with_parent
 from pallet_suite.scenario import Scenario
 
 TABLE_KEYS = ("space_utilization", "infeasible_rate", "unstable_rate", "mean_episode_length",
@@ -69,6 +68,11 @@ def _init_worker(scenario: Scenario, planner: Planner, mask: str, env_kwargs: di
     _WORKER.update(scenario=scenario, planner=planner, mask=mask, env_kwargs=env_kwargs)
 
 
+def _init_pool_worker(*args) -> None:
+    die_with_parent()
+    _init_worker(*args)
+
+
 def _episode(seed: int) -> EpisodeStats:
     return run_episode(_WORKER["scenario"], _WORKER["planner"], seed, mask=_WORKER["mask"], **_WORKER["env_kwargs"])
 
@@ -87,9 +91,7 @@ def run_episodes(scenario: Scenario, planner: Planner, episodes: int, seed: int 
         _init_worker(*args)
         yield from map(_episode, seeds)
         return
-    # torch's thread pools do not survive fork (the child hangs), so a torch planner gets spawned workers.
-    context = multiprocessing.get_context("spawn" if "torch" in sys.modules else "fork")
-    with ProcessPoolExecutor(min(workers, episodes), mp_context=context, initializer=_init_worker,
+    with ProcessPoolExecutor(min(workers, episodes), mp_context=context(), initializer=_init_pool_worker,
                              initargs=args) as pool:
         yield from pool.map(_episode, seeds)
 

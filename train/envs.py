@@ -136,8 +136,14 @@ class EnvSpec:
 
 
 def make_vec_env(spec: EnvSpec, envs: int, seed: int) -> VecEnv:
-    """`envs` training envs: in subprocesses when more than one, else in this process."""
+    """`envs` training envs: in subprocesses (dying with this one) when more than one, else in this process."""
+    from functools import partial
+
+    from pallet_suite.processes import START_METHOD, in_worker
+
     if envs < 1:
         raise PalletError(f"--envs must be at least 1, got {envs}")
     factories = [spec.factory(rank, seed) for rank in range(envs)]
-    return SubprocVecEnv(factories, start_method="fork") if envs > 1 else DummyVecEnv(factories)
+    if envs == 1:
+        return DummyVecEnv(factories)
+    return SubprocVecEnv([partial(in_worker, factory) for factory in factories], start_method=START_METHOD)

@@ -18,6 +18,7 @@ import numpy as np
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.labeller import LabelConfig, Labeller, shortcuts
+from pallet_suite.processes import context, die_with_parent
 from pallet_suite.scenario import Scenario
 
 BACKENDS = ("pool", "ray")
@@ -43,6 +44,12 @@ _WORKER: Labeller | None = None
 def _init_worker(scenario: Scenario, config: LabelConfig) -> None:
     global _WORKER
     _WORKER = Labeller.for_scenario(scenario, config)
+
+
+def _init_pool_worker(scenario: Scenario, config: LabelConfig) -> None:
+    # Ray manages its actors' lifetime itself; pool workers must not outlive the farm's process.
+    die_with_parent()
+    _init_worker(scenario, config)
 
 
 def _label_record(record: Record) -> Labelled:
@@ -113,7 +120,7 @@ class LabelFarm:
     # ---- process pool -----------------------------------------------------------------------
     def _start_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(self.workers, initializer=_init_worker,
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=context(), initializer=_init_pool_worker,
                                              initargs=(self.scenario, self.config))
         return self._pool
 
