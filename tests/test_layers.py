@@ -1,0 +1,96 @@
+"""Import layers: the core (`pallet_suite`) stands alone, `train` and `hardware` build on it, the CLI on top.
+
+The layers, lowest first: `pallet_suite` (the core) <- `train`, `hardware` <- the CLI
+(`pallet_suite.cli`, `pallet_suite.commands.*`, `train.commands.*`). An import may only point down
+(or within its own layer), which rules out cycles between the packages. Imports are read from the
+source, so the lazy ones inside functions (which hide cycles from a plain import) count too.
+"""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from importlib.util import resolve_name
+from pathlib import Path
+from typing import Iterator, NamedTuple
+
+REPO = Path(__file__).resolve().parent.parent
+PACKAGES = ("pallet_suite", "train", "hardware")
+CLI_MODULES = ("pallet_suite.cli", "pallet_suite.commands", "train.commands")
+# Which layers each layer may import from (besides itself).
+ALLOWED = {"pallet_suite": set(), "train": {"pallet_suite"}, "hardware": {"pallet_suite"},
+           "cli": {"pallet_suite", "train", "hardware"}}
+# Known violations, to be removed (issue 15): the click commands hiding in the labelling modules
+# (`labelling/states.py`, `labelling/validation.py`) import the CLI's option helpers, which closes the
+# cycle core -> cli -> train -> core. They belong in pallet_suite/commands/.
+KNOWN = {("pallet_suite.labelling.states", "pallet_suite.commands.options"),
+         ("pallet_suite.labelling.validation", "pallet_suite.commands.options")}
+
+
+class Import(NamedTuple):
+    module: str  # the importing module
+    target: str  # the imported module (as written; `from a import b` gives `a`)
+    line: int
+    module_level: bool  # runs when the module is imported (not inside a function)
+
+    def __str__(self) -> str:
+        return f"{self.module.replace('.', '/')}.py:{self.line} imports {self.target}"
+
+
+def layer(module: str) -> str:
+    if any(module == cli or module.startswith(cli + ".") for cli in CLI_MODULES):
+        return "cli"
+    return module.split(".")[0]
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(REPO).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _walk(node: ast.AST, in_function: bool) -> Iterator[tuple[ast.AST, bool]]:
+    for child in ast.iter_child_nodes(node):
+        yield child, in_function
+        yield from _walk(child, in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef,
+                                                                   ast.Lambda)))
+
+
+def project_imports() -> list[Import]:
+    """Every import of a project module by a project module."""
+    found = []
+    for package in PACKAGES:
+        for path in sorted((REPO / package).rglob("*.py")):
+            module = _module_name(path)
+            parent = module if path.name == "__init__.py" else module.rpartition(".")[0]
+            for node, in_function in _walk(ast.parse(path.read_text()), False):
+                if isinstance(node, ast.Import):
+                    targets = [alias.name for alias in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    targets = [resolve_name("." * node.level + (node.module or ""), parent)]
+                else:
+                    continue
+                found += [Import(module, t, node.lineno, not in_function) for t in targets
+                          if t.split(".")[0] in PACKAGES]
+    return found
+
+
+def test_core_modules_do_not_import_train_or_hardware_at_module_level():
+    bad = [i for i in project_imports() if layer(i.module) == "pallet_suite" and i.module_level
+           and layer(i.target) in ("train", "hardware")]
+    assert not bad, "\n".join(map(str, bad))
+
+
+def test_imports_only_point_down_the_layers():
+    crossing = [i for i in project_imports() if layer(i.target) != layer(i.module)
+                and layer(i.target) not in ALLOWED[layer(i.module)]]
+    new = [i for i in crossing if (i.module, i.target) not in KNOWN]
+    assert not new, "imports against the layers:\n" + "\n".join(map(str, new))
+
+
+def test_importing_pallet_suite_pulls_neither_torch_nor_robosuite():
+    heavy = ("torch", "stable_baselines3", "sb3_contrib", "robosuite", "cv2", "can", "canopen", "h5py",
+             "train", "hardware")
+    probe = ("import sys, pallet_suite, pallet_suite.cli, pallet_suite.scenario; "
+             f"print(' '.join(m for m in {heavy!r} if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=REPO, check=True)
+    assert done.stdout.split() == []
