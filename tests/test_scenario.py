@@ -2,6 +2,7 @@ import pytest
 import yaml
 
 from pallet_suite.errors import ScenarioError
+from pallet_suite.resources import asset
 from pallet_suite.scenario import load_scenario, parse_scenario, preset_names
 
 
@@ -23,7 +24,7 @@ def test_real_preset_is_the_papers_cell():
 
 
 def _paper_dict():
-    return yaml.safe_load(open("assets/scenarios/paper.yaml"))
+    return yaml.safe_load(asset("scenarios", "paper.yaml").read_text())
 
 
 @pytest.mark.parametrize("mutate, field", [
