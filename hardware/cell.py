@@ -11,7 +11,6 @@ import numpy as np
 
 from hardware.can.arm import ArmDriver
 from hardware.can.bus import BusConfig, CanLink
-from hardware.can.cia402 import CW_SHUTDOWN
 from hardware.can.suction import SuctionGripper
 from hardware.errors import BusError, SafetyStop
 from hardware.motion.arm_model import ArmModel
