@@ -100,10 +100,12 @@ class ArmDriver:
                 node.nmt.state = "OPERATIONAL"
             for i, node in enumerate(self.nodes):
                 self._enable(i, node)
+            self._resync(time.time())  # every drive must still beat and report after being enabled
             try:
                 self.check()
             except SafetyStop as stop:
-                raise BusError(f"drive '{stop.joint}': {stop.reason} during start-up") from None
+                node_id = self.nodes[self.joint_names.index(stop.joint)].id if stop.joint in self.joint_names else "?"
+                raise BusError(f"drive '{stop.joint}' (node {node_id}): {stop.reason} during start-up") from None
         except BusError:
             self.disable()
             raise

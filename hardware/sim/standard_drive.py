@@ -76,6 +76,10 @@ class StandardDrive:
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
 
+    def power_on(self) -> None:
+        """Boot to PRE-OPERATIONAL (its heartbeat stays off until 0x1017 is written)."""
+        self.cia301.power_on()
+
     # ---- object dictionary ---------------------------------------------------------------
     def _stored(self, index: int) -> int:
         return self.node.object_dictionary[index].decode_raw(self.node.get_data(index, 0))

@@ -6,6 +6,7 @@ import itertools
 import pytest
 import yaml
 
+from hardware.can.cia402 import STANDARD_DRIVE_EDS
 from hardware.motion.arm_model import ArmModel
 from hardware.motion.calibration import DEFAULT_CALIBRATION, load_calibration
 from hardware.tags.registry import load_registry
@@ -74,3 +75,28 @@ class FirstFitPlanner(Planner):
 @pytest.fixture
 def first_fit() -> FirstFitPlanner:
     return FirstFitPlanner()
+
+
+def edited_calibration(tmp_path, edit, speed_up: bool = True):
+    """The bundled calibration (joints four times faster) after `edit(data)`, written to `tmp_path`, loaded."""
+    data = yaml.safe_load(DEFAULT_CALIBRATION.read_text())
+    if speed_up:
+        data["robot"]["max_joint_speed_deg_s"] *= 4
+        data["robot"]["max_joint_acceleration_deg_s2"] *= 16
+    edit(data)
+    path = tmp_path / f"calibration-{next(_channels)}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return load_calibration(path)
+
+
+def nd402_cell(data: dict, eds=None) -> None:
+    """Edit: six standard (mandatory-objects) drives behind 17-bit encoders and 100:1 gears, wrist 3 reversed."""
+    data["can"]["drive_defaults"].update(eds=str(eds or STANDARD_DRIVE_EDS), encoder_counts_per_rev=131072,
+                                         gear_ratio=100)
+    data["can"]["drives"][5]["sign"] = -1
+
+
+@pytest.fixture(scope="session")
+def standard_calibration(tmp_path_factory):
+    """The fast calibration on a cell of six standard drives (the second simulated flavour, its own EDS)."""
+    return edited_calibration(tmp_path_factory.mktemp("standard"), nd402_cell)

@@ -117,3 +117,47 @@ def test_heartbeat_loss_is_seen_by_the_stock_consumer(drive_and_master):
     time.sleep(0.1)
     with pytest.raises(canopen.nmt.NmtError):
         node.nmt.wait_for_heartbeat(0.3)
+
+
+def _enabled(node: BaseNode402) -> None:
+    node.op_mode = "PROFILED POSITION"
+    node.state = "OPERATION ENABLED"
+
+
+def test_fault_reset_follows_cia_402_with_the_stock_master(drive_and_master):
+    drive, node = drive_and_master
+    _enabled(node)
+    drive.inject_fault(0x4310, persistent=True)  # over-temperature: the cause stays until the motor cools
+    node.emcy.wait(0x4310, timeout=1.0)
+    node.check_statusword()
+    with pytest.raises(RuntimeError, match="Timeout"):
+        node.reset_from_fault()  # the rising edge of bit 7 while the cause remains changes nothing
+    node.check_statusword()
+    assert drive.state == "FAULT" and node.is_faulted() and node.sdo[0x603F].raw == 0x4310
+    drive.clear_fault_cause()
+    node.reset_from_fault()
+    assert node.state == "OPERATION ENABLED" and drive.state == "OPERATION ENABLED"
+    assert node.sdo[0x603F].raw == 0 and node.sdo[0x1001].raw == 0
+
+
+def test_heartbeat_consumer_faults_the_drive_when_the_controller_falls_silent(drive_and_master):
+    drive, node = drive_and_master
+    _enabled(node)
+    node.sdo[0x1016][1].raw = (100 << 16) | 150  # consume node 100's heartbeat, 150 ms
+    beat = node.network.send_periodic(0x700 + 100, [0x05], 0.05)
+    time.sleep(0.3)
+    assert drive.state == "OPERATION ENABLED"
+    beat.stop()
+    error = node.emcy.wait(c.EMCY_HEARTBEAT, timeout=1.0)
+    assert error is not None and drive.state == "FAULT"
+    node.check_statusword()
+    node.check_statusword()
+    assert node.is_faulted()
+    with pytest.raises(RuntimeError, match="Timeout"):
+        node.reset_from_fault()  # refused: the controller is still silent
+    assert drive.state == "FAULT"
+    beat = node.network.send_periodic(0x700 + 100, [0x05], 0.05)
+    time.sleep(0.1)
+    node.reset_from_fault()
+    beat.stop()
+    assert drive.state == "OPERATION ENABLED"
