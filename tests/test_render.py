@@ -20,3 +20,71 @@ def test_picture_has_a_caption_strip_above_the_render(quick, tmp_path):
     strip = slice(0, 30)
     assert titled.shape == blank.shape
     assert titled[strip].min() < 100 <= blank[strip, :, :3].min()  # dark text on white only with a title
+
+
+def test_colour_hue_follows_rigidity_and_lightness_density():
+    from pallet_suite.boxes import Box
+    from pallet_suite.render import box_colour
+
+    types = [Box((6, 6, 6), 500, 0.5), Box((6, 6, 6), 5000, 0.5), Box((6, 6, 6), 500, 3), Box((6, 6, 6), 5000, 3)]
+    soft_light, soft_heavy, hard_light, hard_heavy = (np.array(box_colour(b, types)[:3]) for b in types)
+    assert soft_light[2] > soft_light[0] and hard_light[0] > hard_light[2]     # soft blue, hard orange
+    assert soft_light.sum() > soft_heavy.sum() and hard_light.sum() > hard_heavy.sum()  # heavy is darker
+
+
+def test_legend_groups_types_by_material_and_names_sizes():
+    from pallet_suite.render import legend_entries
+    from pallet_suite.scenario import load_scenario
+
+    entries = legend_entries(load_scenario(preset="paper"))
+    assert [text for _, text in entries] == ["rigidity 0.5, 500 kg/m³: 6x6x4, 6x6x6 inch",
+                                             "rigidity 3, 5000 kg/m³: 6x6x6, 8x6x6 inch"]
+
+
+def test_ended_box_is_outlined_named_and_shown_after_the_collapse(quick, tmp_path):
+    from pallet_suite.boxes import Box
+    from pallet_suite.physics.oracle import StabilityOracle, commit
+    from pallet_suite.render import ENDED_RGBA, Ending, collapsed_state
+
+    oracle = StabilityOracle(quick)
+    state = PalletState(quick)
+    soft = state.candidate(Box((6, 6, 4), 500, 0.5), 0, 0, 0)
+    commit(state, soft, oracle.judge(state, soft))
+    hard = state.candidate(Box((6, 6, 4), 5000, 3), 0, 0, 0)
+    verdict = oracle.judge(state, hard)
+    assert not verdict.stable and verdict.reason == "sink"
+    text = Ending.of(hard, verdict).text(quick)
+    assert f"sink {verdict.sink:.2f} inch > 0.5 inch" in text
+    after, drop = collapsed_state(state, hard)
+    assert drop > 2 * verdict.sink  # settled to rest, well past the moment the threshold was crossed
+    picture = iio.imread(render_pallet(state, tmp_path / "ended.png", ended=(hard, verdict)))[:, :, :3]
+    magenta = np.abs(picture.astype(int) - np.array(ENDED_RGBA[:3]) * 255).sum(axis=2) < 60
+    assert magenta.sum() > 500
+
+
+def test_gif_plays_at_the_asked_rate_and_size(quick, tmp_path):
+    from PIL import Image
+
+    from pallet_suite.envs.animation import write_episode
+
+    frames = [PalletState(quick)] + [random_grid_pile(quick, k, np.random.default_rng(k))[0] for k in (1, 2)]
+    gif = Image.open(write_episode(frames, tmp_path / "e.gif", size_px=200, fps=4))
+    assert gif.size[0] == 200 and gif.n_frames == 3 and gif.info["duration"] == 250
+
+
+def test_training_plot_is_a_labelled_2x2_figure(tmp_path):
+    import csv
+
+    from train.plots import PANELS, plot_runs
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text("{}")
+    with (run / "updates.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=["timesteps", "mask_iou", "utilization", "infeasible_rate",
+                                                    "unstable_rate", "success_rate"])
+        writer.writeheader()
+        writer.writerows({"timesteps": t, "mask_iou": 0.9, "utilization": 0.2, "infeasible_rate": 0.1,
+                          "unstable_rate": 0.9, "success_rate": 0.0} for t in (128, 256))
+    image = iio.imread(plot_runs([run], tmp_path / "plot.png"))
+    assert image.shape[:2] == (750, 1000) and len(PANELS) == 4 and all(ylabel for _, ylabel, _ in PANELS)

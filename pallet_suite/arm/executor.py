@@ -37,6 +37,8 @@ class MotionConfig:
     waypoint_spacing: float = 0.08  # m between move waypoints
     yaw_tol: float = np.deg2rad(1.0)
     clearance: float = 0.06         # m above everything while travelling
+    lower_gap: float = 0.04         # m above the slot where lowering slows down
+    lower_tol: float = 0.01         # m, reaching that point
     phase_steps: int = 200          # control steps per phase before "unreachable"
     grasp_steps: int = 6
     release_steps: int = 6
@@ -147,8 +149,13 @@ class ArmExecutor:
         for waypoint in self._arc(np.array([target[0], target[1], travel_z])):
             self._move("move", waypoint, yaw1, carrying=body, tol=cfg.waypoint_tol)
         self._move("move", np.array([target[0], target[1], travel_z]), yaw1, carrying=body)
+        # Full speed down to just above the slot, slowly only for the last `lower_gap` (the whole
+        # way down at the slow speed made "lower" the longest phase of a placement).
+        touchdown = lambda: self._touchdown(body)  # noqa: E731
+        self._move("lower", target + np.array([0.0, 0.0, GAP_M + cfg.lower_gap]), yaw1, carrying=body,
+                   contact_ok=True, tol=cfg.lower_tol, until=touchdown)
         self._move("lower", target + np.array([0.0, 0.0, GAP_M]), yaw1, carrying=body, slow=True,
-                   contact_ok=True, until=lambda: self._touchdown(body))
+                   contact_ok=True, until=touchdown)
         self._hold(False, cfg.release_steps)
         self._move("retreat", np.array([target[0], target[1], travel_z]), yaw1, contact_ok=True)
         self._settle(body)
