@@ -117,6 +117,7 @@ class LoggedNetwork(canopen.Network):
     """
 
     frame_logger: FrameLog | None = None
+    log_channel: str | None = None
     _bus_off_until = 0.0
     _silent = False
 
@@ -135,7 +136,7 @@ class LoggedNetwork(canopen.Network):
         if self.frame_logger is not None:
             self.frame_logger(can.Message(timestamp=time.time(), arbitration_id=can_id, data=bytes(data),
                                           is_extended_id=can_id > 0x7FF, is_remote_frame=remote, is_rx=False,
-                                          channel=self.bus.channel_info if self.bus else None))
+                                          channel=self.log_channel))
 
 
 class CanLink:
@@ -151,6 +152,7 @@ class CanLink:
             self.logger = FrameLog(log_path)
             self.network.listeners.append(self.logger)
             self.network.frame_logger = self.logger
+            self.network.log_channel = bus.channel
         options = {"bitrate": bus.bitrate} if bus.interface != DRY_RUN_INTERFACE else {}
         try:
             self.network.connect(interface=bus.interface, channel=bus.channel, **options)

@@ -17,18 +17,22 @@ from click.testing import CliRunner
 from hardware.deploy import run_hardware_deploy
 from hardware.errors import HardwareError
 from hardware.motion.calibration import Frame2D
-from hardware.sim.faults import FaultPlan
+from hardware.sim.faults import KINDS, FaultPlan
 from pallet_suite.cli import main
 from tests.hardware.buslog import assert_safe_stop
 
 
-def test_dry_run_places_all_nine_boxes_within_tolerance(real, first_fit, fast_calibration, registry, channel,
-                                                         tmp_path):
-    log = tmp_path / "cell.blf"
+@pytest.mark.parametrize("drives,log_name", [("fast_calibration", "cell.blf"), ("standard_calibration", "cell.log")])
+def test_dry_run_places_all_nine_boxes_within_tolerance_on_a_stable_pile(drives, log_name, request, real, first_fit,
+                                                                          registry, channel, tmp_path):
+    fast_calibration = request.getfixturevalue(drives)
+    log = tmp_path / log_name
     report = run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="virtual", can_channel=channel,
                                  dry_run=True, can_log=str(log), seed=0, progress=False,
                                  calibration=fast_calibration, registry=registry, picture=str(tmp_path / "run.png"))
     summary, placements = report["summary"], report["placements"]
+    assert summary["pile_stable"] is True and summary["unstable_boxes"] == []
+    assert all(p["pile"]["stable"] and p["pile"]["reason"] is None for p in placements)
     assert (tmp_path / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert summary["status"] == "completed"
     assert summary["boxes_placed"] == summary["boxes_total"] == 9
@@ -48,27 +52,48 @@ def test_dry_run_places_all_nine_boxes_within_tolerance(real, first_fit, fast_ca
     assert any(m.arbitration_id == 0x181 for m in frames if m.is_rx)  # TPDO1 feedback was logged too
 
 
-@pytest.mark.parametrize("kind,reason", [
-    ("drive_fault", r"drive fault: EMCY 0x2310 \(continuous over-current\)"),
-    ("heartbeat_loss", r"heartbeat lost"),
-    ("stalled_feedback", r"feedback stalled"),
-    ("position_limit", r"position limit active"),
-])
-def test_each_fault_ends_in_a_safe_stop_with_nothing_sent_after(kind, reason, real, first_fit, fast_calibration,
-                                                                 registry, channel, tmp_path):
-    log = tmp_path / "fault.asc"
-    fault = FaultPlan(kind, joint=0, box=0, waypoint="above_place")
+# Every fault kind a dry run can rehearse: who the report must name and why.
+FAULT_TABLE = {
+    "drive_fault": ("shoulder_pan_joint", r"drive fault: EMCY 0x2310 \(continuous over-current\)"),
+    "heartbeat_loss": ("shoulder_pan_joint", r"heartbeat lost"),
+    "stalled_feedback": ("shoulder_pan_joint", r"feedback stalled"),
+    "position_limit": ("shoulder_pan_joint", r"position limit active"),
+    "vacuum_loss": ("gripper", r"vacuum lost while holding a box"),
+    "bus_off": ("CAN bus", r"the controller cannot send \(CAN controller is bus-off"),
+    "interrupt": (None, r"interrupted by the operator \(Ctrl-C\)"),
+    "camera_error": ("camera", r"RuntimeError: camera driver: frame transfer failed"),
+    "camera_dropout": ("camera", r"no frame: no frame from the camera for 1.0 s"),
+    "controller_death": ("controller", r"controller died .* left them in FAULT"),
+}
+
+
+def test_the_fault_table_covers_every_kind():
+    assert set(FAULT_TABLE) == set(KINDS)
+
+
+@pytest.mark.parametrize("kind", sorted(FAULT_TABLE))
+def test_every_fault_ends_in_a_safe_stop_with_nothing_sent_after(kind, real, first_fit, fast_calibration, registry,
+                                                                 channel, tmp_path):
+    joint, reason = FAULT_TABLE[kind]
+    log = tmp_path / "fault.log"
     report = run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="virtual", can_channel=channel,
                                  dry_run=True, can_log=str(log), seed=0, progress=False,
-                                 calibration=fast_calibration, registry=registry, fault=fault)
+                                 calibration=fast_calibration, registry=registry,
+                                 fault=FaultPlan.parse(f"{kind}@1"), judge=False)
     summary = report["summary"]
     assert summary["status"] == "safe_stop"
-    assert summary["stop_joint"] == "shoulder_pan_joint"
-    assert summary["stop_reason"] is not None
-
-    assert re.search(reason, summary["stop_reason"])
-    assert summary["boxes_placed"] == 0
-    assert_safe_stop(log)
+    assert summary["stop_joint"] == joint
+    assert re.search(reason, summary["stop_reason"]), summary["stop_reason"]
+    assert summary["boxes_placed"] == 1  # the fault struck during (or just before) the second box
+    if kind != "controller_death":
+        assert_safe_stop(log)
+        return
+    # A dead controller sends nothing more: the drives stop on their own (heartbeat consumer, EMCY 0x8130).
+    frames = list(can.LogReader(str(log)))
+    last_sent = max(i for i, m in enumerate(frames) if not m.is_rx)
+    emcy = {m.arbitration_id for m in frames[last_sent:] if 0x80 < m.arbitration_id < 0x100
+            and bytes(m.data[:2]) == bytes([0x30, 0x81])}
+    assert emcy == {0x80 + n for n in range(1, 7)}
 
 
 def test_synthetic_camera_needs_dry_run(real, first_fit, fast_calibration):
