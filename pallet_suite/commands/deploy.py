@@ -1,4 +1,9 @@
-"""`pallet deploy`: run a planner with an arm doing every placement (robosuite) or the real cell (CAN)."""
+"""`pallet deploy`: run a planner with an arm doing every placement (robosuite) or the real cell (CAN).
+
+On the cell every input (calibration, tag registry, camera, CAN bus, log file, rehearsed fault) is
+checked before the confirmation prompt, so a bad one is one line and exit 2 with nothing moved.
+A run that does not complete exits non-zero after its report: 3 after a safe stop, 1 when refused.
+"""
 from __future__ import annotations
 
 import json
@@ -6,7 +11,8 @@ import json
 import click
 
 from pallet_suite.commands.options import planner_options, resolve_planner, scenario_options
-from pallet_suite.errors import PalletError
+
+EXIT_CODES = {"safe_stop": 3, "refused": 1}
 
 
 @click.command()
@@ -21,35 +27,64 @@ from pallet_suite.errors import PalletError
               help="robosuite: write a demo in robosuite's hdf5 layout to this folder.")
 @click.option("--camera", default="synthetic", show_default=True,
               help="hardware: synthetic, realsense, or a video/image-pattern file.")
-@click.option("--can-interface", default="virtual", show_default=True, help="hardware: python-can interface.")
-@click.option("--can-channel", default="pallet0", show_default=True, help="hardware: python-can channel.")
-@click.option("--can-log", type=click.Path(dir_okay=False), default=None, help="hardware: log every frame (.asc/.blf).")
+@click.option("--calibration", "calibration_file", type=click.Path(dir_okay=False), default=None,
+              help="hardware: cell calibration YAML (pallet, buffer, camera, drives with their EDS/DCF); "
+                   "default: the bundled cell.")
+@click.option("--tags", "tags_file", type=click.Path(dir_okay=False), default=None,
+              help="hardware: tag registry YAML (tag id -> box); default: the bundled one.")
+@click.option("--can-interface", default=None,
+              help="hardware: python-can interface (overrides python-can's configuration; dry run: virtual).")
+@click.option("--can-channel", default=None, help="hardware: python-can channel (overrides python-can's configuration).")
+@click.option("--bitrate", type=click.IntRange(1), default=None,
+              help="hardware: CAN bitrate (default: python-can's configuration, else the calibration).")
+@click.option("--can-log", type=click.Path(dir_okay=False), default=None,
+              help="hardware: log every frame (.log candump, .asc, .blf).")
 @click.option("--dry-run", is_flag=True, help="hardware: drive the simulated arm on the bus instead of real drives.")
+@click.option("--inject-fault", "inject_fault", metavar="KIND[@BOX]", default=None,
+              help="hardware dry run: rehearse a fault at box BOX (from 0): drive_fault, heartbeat_loss, "
+                   "stalled_feedback, position_limit, vacuum_loss, bus_off, controller_death, interrupt, "
+                   "camera_error, camera_dropout.")
+@click.option("--no-pile-check", is_flag=True, help="hardware: do not judge the built pile with the stability oracle.")
 @click.option("--picture", type=click.Path(dir_okay=False), default=None,
               help="hardware: write a PNG of the run (pallet from above, tool error per box).")
 @click.option("--yes", is_flag=True, help="hardware: skip the confirmation before moving a real arm.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
-def deploy(target: str, scenario, planner_name, checkpoint, episodes, seed, robot, video, record, camera,
-           can_interface, can_channel, can_log, dry_run, picture, yes, as_json) -> None:
+@click.pass_context
+def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, episodes, seed, robot, video, record,
+           camera, calibration_file, tags_file, can_interface, can_channel, bitrate, can_log, dry_run, inject_fault,
+           no_pile_check, picture, yes, as_json) -> None:
     """Check plans with a robot: in robosuite (arm physics) or on the cell over CAN."""
-    planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
     if target == "robosuite":
+        planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
         from pallet_suite.arm.deploy import run_robosuite_deploy
 
         report = run_robosuite_deploy(scenario, planner, episodes=episodes, seed=seed, robot=robot,
                                       video=video, record=record, progress=not as_json)
     else:
-        if not dry_run and can_interface == "virtual":
-            raise PalletError("--can-interface virtual has no real drives on it: add --dry-run")
-        if not dry_run and not yes:
-            click.confirm(f"Move the real arm on {can_interface}:{can_channel}?", abort=True)
-        from hardware.deploy import run_hardware_deploy
+        from hardware.can.bus import resolve_bus
+        from hardware.deploy import check_inputs, run_hardware_deploy
+        from hardware.motion.calibration import load_calibration
+        from hardware.sim.faults import FaultPlan
+        from hardware.tags.registry import load_registry
 
-        report = run_hardware_deploy(scenario, planner, camera=camera, can_interface=can_interface,
-                                     can_channel=can_channel, dry_run=dry_run, can_log=can_log, seed=seed,
-                                     progress=not as_json, picture=picture)
+        calibration = load_calibration(calibration_file)
+        registry = load_registry(tags_file)
+        fault = FaultPlan.parse(inject_fault) if inject_fault else None
+        check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault)
+        bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
+        planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
+        if not dry_run and not yes:
+            click.confirm(f"Move the real arm on {bus} ({bus.bitrate} bit/s, from the {bus.source})?", abort=True)
+        report = run_hardware_deploy(scenario, planner, camera=camera, dry_run=dry_run, can_log=can_log, seed=seed,
+                                     progress=not as_json, calibration=calibration, registry=registry,
+                                     can_interface=bus.interface, can_channel=bus.channel, bitrate=bus.bitrate,
+                                     fault=fault, picture=picture, judge=not no_pile_check)
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
         for key, value in report["summary"].items():
             click.echo(f"{key:32s} {value}")
+    status = report["summary"].get("status")
+    if status in EXIT_CODES:
+        click.echo(f"error: {status}: {report['summary'].get('stop_reason')}", err=True)
+        ctx.exit(EXIT_CODES[status])

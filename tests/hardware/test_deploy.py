@@ -102,17 +102,47 @@ def test_synthetic_camera_needs_dry_run(real, first_fit, fast_calibration):
                             dry_run=False, can_log=None, seed=0, progress=False, calibration=fast_calibration)
 
 
-def test_cli_bad_inputs_exit_2(tmp_path):
-    runner = CliRunner()
-    result = runner.invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
-                                  "--camera", "synthetic", "--can-interface", "virtual"])
-    assert result.exit_code == 2 and "add --dry-run" in result.output
-    result = runner.invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
-                                  "--camera", str(tmp_path / "none.mp4"), "--dry-run"])
-    assert result.exit_code == 2 and "cannot open video source" in result.output
-    result = runner.invoke(main, ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl",
-                                  "--camera", "synthetic", "--dry-run", "--can-log", str(tmp_path / "x.txt")])
-    assert result.exit_code == 2 and "must be .log (candump), .asc or .blf" in result.output
+DEPLOY = ["deploy", "--target", "hardware", "--preset", "real", "--planner", "dbl"]
+
+
+@pytest.mark.parametrize("args,env,message", [
+    (["--camera", "clip.mp4", "--can-interface", "virtual"], {}, "has no real drives on it: add --dry-run"),
+    (["--camera", "none.mp4", "--dry-run"], {}, "cannot open video source"),
+    (["--camera", "synthetic", "--dry-run", "--can-log", "x.txt"], {}, "must be .log (candump), .asc or .blf"),
+    (["--dry-run", "--can-interface", "socketcan"], {},
+     "--dry-run simulates the drives on python-can's 'virtual' bus, but the options chose interface 'socketcan'"),
+    (["--dry-run"], {"CAN_INTERFACE": "socketcan"}, "but the python-can configuration chose interface 'socketcan'"),
+    (["--dry-run", "--inject-fault", "gremlins"], {}, "fault kind must be one of"),
+    (["--dry-run", "--inject-fault", "bus_off@x"], {}, "KIND@BOX with BOX a number"),
+    (["--camera", "clip.mp4", "--inject-fault", "bus_off"], {}, "faults can only be injected into the simulated"),
+    (["--dry-run", "--tags", "none.yaml"], {}, "tag registry"),
+    (["--dry-run", "--calibration", "none.yaml"], {}, "not found"),
+])
+def test_cli_bad_inputs_are_one_line_and_exit_2_before_any_prompt(args, env, message, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "clip.mp4").write_bytes(b"")
+    result = CliRunner(env={"CAN_INTERFACE": None, **env}).invoke(main, DEPLOY + args)
+    assert result.exit_code == 2, result.output
+    assert message in result.output and "Move the real arm" not in result.output
+    assert len(result.output.strip().splitlines()) == 1
+
+
+def test_cli_confirms_a_real_run_after_the_checks_naming_the_bus(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "clip.mp4").write_bytes(b"")
+    result = CliRunner(env={"CAN_INTERFACE": "socketcan", "CAN_CHANNEL": "can1"}).invoke(
+        main, DEPLOY + ["--camera", "clip.mp4", "--bitrate", "250000"], input="n\n")
+    assert "Move the real arm on socketcan:can1 (250000 bit/s, from the python-can configuration)?" in result.output
+    assert result.exit_code == 1 and "Aborted" in result.output
+
+
+def test_cli_rehearsed_fault_exits_3_with_the_reason(tmp_path):
+    log = tmp_path / "fault.asc"
+    result = CliRunner().invoke(main, DEPLOY + ["--dry-run", "--inject-fault", "vacuum_loss@0", "--can-log", str(log),
+                                                "--no-pile-check"])
+    assert result.exit_code == 3, result.output
+    assert "error: safe_stop: vacuum lost while holding a box" in result.output
+    assert_safe_stop(log)
 
 
 @pytest.mark.slow
