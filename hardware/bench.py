@@ -1,4 +1,5 @@
-"""`pallet bench hardware`: tag detection per frame size, CANopen SDO round trip, planner decision plus IK per box.
+"""`pallet bench hardware`: tag detection time per frame size and pose accuracy, CANopen SDO round trip,
+planner decision plus IK per box.
 
 Medians over `repeats` runs on one core (torch, if a planner uses it, is limited to one thread).
 """
@@ -45,6 +46,25 @@ def bench_tag_detection(repeats: int, seed: int) -> dict[str, float]:
     return out
 
 
+ACCURACY_DEPTH_M = 0.7
+ACCURACY_FRAMES = 30
+
+
+def bench_tag_accuracy(seed: int) -> dict[str, float]:
+    """Position median (mm) and rotation p90 (deg) of tag poses on clean 640x480 frames at ~0.7 m."""
+    from hardware.camera.synthetic import SyntheticCamera
+    from hardware.deploy import camera_intrinsics
+    from hardware.tags.accuracy import pose_errors
+    from hardware.tags.detect import TagDetector
+    from hardware.tags.registry import load_registry
+
+    registry = load_registry()
+    camera = SyntheticCamera(camera_intrinsics(load_calibration()), registry.tag_size, noise_std=0.0,
+                             blur_sigma=0.0, seed=seed)
+    depths = (ACCURACY_DEPTH_M - 0.05, ACCURACY_DEPTH_M + 0.05)
+    return pose_errors(TagDetector(registry.tag_size), camera, depths, ACCURACY_FRAMES, seed).summary()
+
+
 def bench_sdo(repeats: int) -> float:
     """Statusword upload (expedited SDO) from a simulated drive on the virtual bus."""
     import canopen
@@ -60,7 +80,7 @@ def bench_sdo(repeats: int) -> float:
     drive_net.connect(interface="virtual", channel=channel)
     master_net.connect(interface="virtual", channel=channel)
     try:
-        SimulatedDrive(drive_net, 1).power_on()
+        SimulatedDrive(drive_net, 1, 1e5).power_on()
         node = BaseNode402(1, str(DRIVE_EDS))
         master_net.add_node(node)
         node.sdo[0x6041].raw
@@ -126,10 +146,13 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
     """The hardware bench's metrics and the configuration they were measured with."""
     repeats = repeats or 30
     metrics = bench_tag_detection(repeats, seed)
+    metrics.update(bench_tag_accuracy(seed))
     metrics["can_sdo_roundtrip_ms"] = bench_sdo(repeats * 10)
     metrics.update(bench_plan(max(1, repeats // 10), seed))
     config = {"repeats": repeats, "sdo_repeats": repeats * 10, "plan_episodes": max(1, repeats // 10),
               "planner": PLANNER, "preset": "real", "bus": "python-can virtual (in-process)",
-              "detector": "cv2.aruco DICT_APRILTAG_36h11, CORNER_REFINE_SUBPIX, solvePnP IPPE_SQUARE",
-              "tag_distance_m": 0.5, "threads": 1}
+              "detector": "cv2.aruco DICT_APRILTAG_36h11, CORNER_REFINE_APRILTAG, solvePnP IPPE_SQUARE",
+              "tag_distance_m": 0.5, "accuracy_frames": ACCURACY_FRAMES,
+              "accuracy_depth_m": [ACCURACY_DEPTH_M - 0.05, ACCURACY_DEPTH_M + 0.05],
+              "accuracy_frames_kind": "clean 640x480, tilt up to 29 deg", "threads": 1}
     return metrics, config

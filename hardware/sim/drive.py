@@ -57,6 +57,7 @@ class SimulatedDrive:
         self.error_code = 0
         self.fault_cause = False
         self.heartbeat_silent = False
+        self.heartbeat_lost = False
         self.limit_active = False
         self.setpoint_ack = False
         self.feedback_stalled = False
@@ -157,6 +158,8 @@ class SimulatedDrive:
         (EMCY 0x8130) whose cause lasts until its heartbeat returns.
         """
         self.cia301.service()
+        if self.heartbeat_lost:
+            self.node.nmt.stop_heartbeat()  # whatever restarted it (an NMT state change does), it stays lost
         silent = self.cia301.expired_producer() is not None
         if silent and self.state != "FAULT":
             self.inject_fault(c.EMCY_HEARTBEAT)
@@ -229,7 +232,8 @@ class SimulatedDrive:
             self.fault_cause = False
 
     def lose_heartbeat(self) -> None:
-        """The drive's heartbeat stops (e.g. its CAN controller went bus-off for NMT)."""
+        """The drive's heartbeat stops for good (e.g. its CAN controller went bus-off for NMT)."""
+        self.heartbeat_lost = True
         self.node.nmt.stop_heartbeat()
 
     def stall_feedback(self) -> None:

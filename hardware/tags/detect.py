@@ -1,4 +1,12 @@
-"""AprilTag 36h11 detection with `cv2.aruco.ArucoDetector` (subpixel corners) and pose by `solvePnP` (IPPE_SQUARE)."""
+"""AprilTag 36h11 detection with `cv2.aruco.ArucoDetector` and pose by `solvePnP` (IPPE_SQUARE).
+
+Corners are refined with OpenCV's AprilTag method by default, chosen by measurement on synthetic
+640x480 frames of a 100 mm tag at 0.5-1.5 m (60 random poses, tilt up to 29 deg, seed 3): clean
+frames 1.03 vs 2.98 mm median position error and 0.90 vs 4.67 deg rotation p90 against subpixel
+refinement; noisy frames (noise 3 grey levels, blur 1 px) 1.21 vs 5.93 mm and 0.96 vs 3.32 deg. It
+costs more time per frame (about 3-12 ms clean, 100-200 ms noisy on a loaded 2-core machine, vs
+2-9 ms), which a cell that reads one buffer per box can afford.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -8,6 +16,10 @@ import numpy as np
 
 from hardware.camera.base import Frame
 from hardware.camera.synthetic import tag_corners
+
+
+REFINEMENTS = {"apriltag": cv2.aruco.CORNER_REFINE_APRILTAG, "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
+               "none": cv2.aruco.CORNER_REFINE_NONE}
 
 
 @dataclass(frozen=True)
@@ -24,11 +36,14 @@ class Detection:
 class TagDetector:
     """Finds AprilTags of side `tag_size` (m) in frames and solves each one's pose."""
 
-    def __init__(self, tag_size: float, dictionary: int = cv2.aruco.DICT_APRILTAG_36h11, subpixel: bool = True) -> None:
+    def __init__(self, tag_size: float, dictionary: int = cv2.aruco.DICT_APRILTAG_36h11,
+                 refinement: str = "apriltag") -> None:
+        if refinement not in REFINEMENTS:
+            raise ValueError(f"corner refinement must be one of {', '.join(REFINEMENTS)}, got {refinement!r}")
         self.tag_size = tag_size
         params = cv2.aruco.DetectorParameters()
-        if subpixel:
-            params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        params.cornerRefinementMethod = REFINEMENTS[refinement]
+        if refinement == "subpix":
             params.cornerRefinementWinSize = 3
             params.cornerRefinementMaxIterations = 50
             params.cornerRefinementMinAccuracy = 0.01

@@ -10,53 +10,51 @@ import pytest
 from hardware.camera.synthetic import SyntheticCamera, TagPlacement
 from hardware.deploy import camera_intrinsics
 from hardware.errors import TagError
-from hardware.motion.calibration import rot_z
 from hardware.sim.conveyor import SimulatedConveyor
 from hardware.tags.buffer import read_buffer
+from hardware.tags.accuracy import pose_errors
 from hardware.tags.detect import TagDetector
 from hardware.tags.registry import TagRegistry, load_registry
 from pallet_suite.boxes import Box
 
-# Stated bounds. Random poses: a 100 mm tag at 0.4-0.9 m, turned freely and tilted up to 29 deg,
-# seen by the 640x480 camera (f = 615 px) with noise sigma 3 grey levels and Gaussian blur sigma
-# 1 px. Position error at most 1.5 % of the distance, median under 4 mm (measured over three
-# seeds: max 1.1 %, median 2.3-2.9 mm); rotation error: 90th percentile under 2.5 deg, max under
-# 6 deg (measured: 1.0-2.1 deg and 3.9-5.6 deg; the worst are out-of-plane tilts of near-frontal
-# tags, IPPE's weak direction). On the buffer (0.5 m, in-plane yaw) the pick pose is within 6 mm
-# and 1 deg (measured: 4.1 mm, 0.2 deg).
-POSITION_RELATIVE_BOUND = 0.015
-POSITION_MEDIAN_BOUND_M = 0.004
-ANGLE_P90_BOUND_DEG = 2.5
-ANGLE_MAX_BOUND_DEG = 6.0
-PICK_POSITION_BOUND_M = 0.006
-PICK_YAW_BOUND_DEG = 1.0
+# Stated bounds (AprilTag corner refinement). Random poses of a 100 mm tag at 0.5-1.5 m, turned
+# freely and tilted up to 29 deg, 640x480 camera (f = 615 px); measured over 60 frames, seed 3:
+#   clean (no noise, no blur):      median 1.03 mm, max 0.59 % of the depth, rotation p90 0.90 deg, max 3.1 deg
+#   noisy (3 grey levels, blur 1):  median 1.21 mm, max 0.59 %,               rotation p90 0.96 deg, max 3.4 deg
+# (subpixel refinement on the same frames: 2.98 / 5.93 mm median, 4.67 / 3.32 deg p90). The worst
+# rotations are out-of-plane tilts of near-frontal tags, IPPE's weak direction. The tests draw 20
+# frames per condition. On the buffer (0.5 m, in-plane yaw) the pick pose is within 3 mm and
+# 0.5 deg (measured: 0.63-0.75 mm, under 0.11 deg).
+POSE_BOUNDS = {  # condition: (median mm, max relative, rotation p90 deg, rotation max deg)
+    "clean": (1.5, 0.008, 1.5, 4.5),
+    "noisy": (2.0, 0.008, 1.5, 4.5),
+}
+PICK_POSITION_BOUND_M = 0.003
+PICK_YAW_BOUND_DEG = 0.5
 
 
-def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
-    return math.degrees(math.acos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1)))
+@pytest.mark.parametrize("condition", sorted(POSE_BOUNDS))
+def test_pose_error_at_half_to_one_and_a_half_metres_is_bounded(condition, calibration, registry):
+    noise, blur = (0.0, 0.0) if condition == "clean" else (3.0, 1.0)
+    camera = SyntheticCamera(camera_intrinsics(calibration), registry.tag_size, noise_std=noise, blur_sigma=blur,
+                             seed=4)
+    errors = pose_errors(TagDetector(registry.tag_size), camera, (0.5, 1.5), 20, seed=3)
+    median_mm, relative, p90, worst = POSE_BOUNDS[condition]
+    assert np.median(errors.position) * 1000 < median_mm
+    assert errors.relative.max() < relative
+    assert np.percentile(errors.rotation_deg, 90) < p90
+    assert errors.rotation_deg.max() < worst
 
 
-def test_pose_error_under_noise_and_blur_is_bounded(calibration, registry):
-    rng = np.random.default_rng(3)
-    camera = SyntheticCamera(camera_intrinsics(calibration), registry.tag_size, noise_std=3.0, blur_sigma=1.0, seed=4)
-    detector = TagDetector(registry.tag_size)
-    errors, relative, angles = [], [], []
-    for _ in range(40):
-        depth = rng.uniform(0.4, 0.9)
-        tilt = rot_z(rng.uniform(-np.pi, np.pi)) @ np.array(
-            [[1, 0, 0], [0, math.cos(a := rng.uniform(-0.5, 0.5)), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-        rotation = tilt @ np.diag([1.0, -1.0, -1.0])  # facing the camera
-        translation = np.array([rng.uniform(-0.1, 0.1) * depth, rng.uniform(-0.08, 0.08) * depth, depth])
-        camera.scene = [TagPlacement(5, rotation, translation, (0.3, 0.3))]
-        found = detector.detect(camera.read())
-        assert [d.tag_id for d in found] == [5]
-        errors.append(np.linalg.norm(found[0].translation - translation))
-        relative.append(errors[-1] / depth)
-        angles.append(_angle_deg(found[0].rotation, rotation))
-    assert max(relative) < POSITION_RELATIVE_BOUND
-    assert np.median(errors) < POSITION_MEDIAN_BOUND_M
-    assert np.percentile(angles, 90) < ANGLE_P90_BOUND_DEG
-    assert max(angles) < ANGLE_MAX_BOUND_DEG
+def test_apriltag_refinement_beats_subpixel_on_the_same_frames(calibration, registry):
+    intrinsics = camera_intrinsics(calibration)
+    measured = {}
+    for refinement in ("apriltag", "subpix"):
+        camera = SyntheticCamera(intrinsics, registry.tag_size, noise_std=0.0, blur_sigma=0.0, seed=4)
+        measured[refinement] = pose_errors(TagDetector(registry.tag_size, refinement=refinement), camera,
+                                           (0.5, 1.5), 20, seed=3).summary()
+    for key in ("tag_position_error_mm_median", "tag_rotation_error_deg_p90"):
+        assert measured["apriltag"][key] < 0.6 * measured["subpix"][key], measured
 
 
 def test_no_tag_gives_an_empty_list(calibration, registry):
