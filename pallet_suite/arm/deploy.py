@@ -139,13 +139,13 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
     controller: robosuite controller name, JSON file or config (the executor needs OSC_POSE delta
     arm control); video_settings: camera, size and fps of `video`; verbose: robosuite's own logs.
     """
+    quiet_robosuite(verbose)
     from tqdm import tqdm
 
     from pallet_suite.arm.executor import ArmExecutor
     from pallet_suite.arm.verdict import judge_arm, reference_poses
     from pallet_suite.physics.oracle import StabilityOracle
 
-    quiet_robosuite(verbose)
     controller = controller_config(controller, robot)
     env = make_env(scenario, robot, seed, video=video is not None, controller=controller, verbose=verbose)
     stepper = env

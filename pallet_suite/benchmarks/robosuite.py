@@ -19,6 +19,9 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
     import numpy as np
     import torch
 
+    from pallet_suite.arm.quiet import quiet_robosuite
+
+    quiet_robosuite()
     from pallet_suite.arm.deploy import make_env
     from pallet_suite.arm.executor import ArmExecutor
     from pallet_suite.planners.base import Placement
