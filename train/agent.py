@@ -1,34 +1,54 @@
-"""Building the agent: SB3 PPO (or sb3-contrib MaskablePPO) over the env's MultiDiscrete action.
+"""Building, saving and restoring the agent: SB3 PPO (or sb3-contrib MaskablePPO) with one of two policies.
 
-The action (slot, orientation, x, y) gets one categorical head per dimension (SB3's
-MultiCategorical distribution over the 61 logits of the paper grid). The released code instead
-drew a Gaussian over the logits and took an argmax, which makes the log-probability of the action
-actually played unknown to PPO's ratio; categorical heads give exact log-probabilities and
-entropies. With `masking="logits"`, MaskablePPO zeroes the probability of each head's infeasible
-values (per-head marginal masks, see `train.envs.marginal_action_mask`); with `masking="project"`
-(the paper) the env moves the chosen cell to the nearest feasible one.
+- `cells` (default): the per-cell policy (`train.cell_policy`), one categorical over every
+  (slot, orientation, x, y) with the mask applied to the logits; it reads the per-cell
+  observation (`train.cell_obs`).
+- `paper`: the paper's factorised head, one categorical per MultiDiscrete dimension (SB3's
+  MultiCategorical over the 61 logits of the paper grid) on the 3D-CNN + MLP features extractor.
+  The released code instead drew a Gaussian over the logits and took an argmax, which makes the
+  log-probability of the action actually played unknown to PPO's ratio; categorical heads give
+  exact log-probabilities and entropies. With `masking="logits"`, MaskablePPO zeroes the
+  probability of each head's infeasible values (per-head marginal masks, see
+  `train.envs.marginal_action_mask`); with `masking="project"` (the paper) the env moves the
+  chosen cell to the nearest feasible one.
 
-VecNormalize: the observation is already scaled to [0, 1] by the env, so only rewards are
-normalised (per-box rewards are ~0.01 while an empty-slot choice costs -1, and PPO's value loss
-behaves better on unit-scale returns).
+VecNormalize: the observation is already scaled by the env, so only rewards are normalised
+(per-box rewards are ~0.01 while an empty-slot choice costs -1, and PPO's value loss behaves better
+on unit-scale returns).
+
+Saving never pickles: the policy and its optimiser are plain tensor state dicts (`policy.pt`,
+`policy_optimizer.pt`, read back with `weights_only=True`), the reward normaliser's statistics a
+JSON file; the network is rebuilt from the run's config and the weights loaded into it. Folders
+written by older versions hold a pickled `policy.zip`, which is refused, not loaded.
 """
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import gymnasium as gym
+import numpy as np
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from pallet_suite.atomic import atomic_write
 from pallet_suite.errors import CheckpointError, PalletError
+from train.cell_policy import CellPolicy
+from train.checkpoint import LEGACY_POLICY_FILE, NORMALIZER_FILE, POLICY_FILE
+from train.checkpoint import POLICY_OPTIMIZER_FILE as OPTIMIZER_FILE
 from train.features import PalletFeatures
 
 MASKINGS = ("project", "logits")
+POLICIES = ("cells", "paper")
 
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """PPO settings and network sizes (per-env rollout length `n_steps`)."""
+    """PPO settings and network sizes (per-env rollout length `n_steps`); `target_kl` stops an update's
+    epochs early once the policy has moved that far (the guard that keeps fine-tuning from undoing a
+    warm start)."""
 
     n_steps: int = 128
     batch_size: int = 128
@@ -43,9 +63,17 @@ class AgentConfig:
     buffer_dim: int = 64
     hidden: int = 128
     norm_reward: bool = True
+    target_kl: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def fine_tuning(cls, n_steps: int, envs: int) -> "AgentConfig":
+        """The per-cell policy's settings: a small learning rate and clip range, no entropy bonus and a
+        KL guard, so PPO refines a warm-started policy instead of scattering it."""
+        return cls(n_steps=n_steps, batch_size=min(64, n_steps * envs), n_epochs=4, learning_rate=1e-4,
+                   clip_range=0.1, ent_coef=0.0, target_kl=0.03)
 
 
 def algorithm(masking: str) -> type:
@@ -59,33 +87,102 @@ def algorithm(masking: str) -> type:
     return PPO
 
 
+def _policy(config: AgentConfig, masking: str, policy: str) -> tuple[type | str, dict]:
+    if policy not in POLICIES:
+        raise PalletError(f"unknown policy '{policy}' (known: {', '.join(POLICIES)})")
+    if policy == "cells":
+        if masking != "project":
+            raise PalletError("the per-cell policy masks its own logits: use --masking project with --policy cells")
+        return CellPolicy, {}
+    kwargs = {"features_extractor_class": PalletFeatures,
+              "features_extractor_kwargs": {"pallet_dim": config.pallet_dim, "buffer_dim": config.buffer_dim},
+              "net_arch": {"pi": [config.hidden], "vf": [config.hidden]}}
+    if masking == "logits":
+        from sb3_contrib.common.maskable.policies import MaskableMultiInputActorCriticPolicy
+
+        return MaskableMultiInputActorCriticPolicy, kwargs
+    from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+
+    return MultiInputActorCriticPolicy, kwargs
+
+
 def normalize(venv: VecEnv, config: AgentConfig) -> VecNormalize:
-    """Reward normalisation only (observations are already in [0, 1])."""
+    """Reward normalisation only (observations are already scaled)."""
     return VecNormalize(venv, norm_obs=False, norm_reward=config.norm_reward, gamma=config.gamma)
 
 
 def build_agent(venv: VecEnv, config: AgentConfig, masking: str = "project", seed: int = 0,
-                tensorboard_log: str | Path | None = None):
-    """A fresh PPO / MaskablePPO with the 3D-CNN + MLP features extractor."""
-    policy_kwargs = {"features_extractor_class": PalletFeatures,
-                     "features_extractor_kwargs": {"pallet_dim": config.pallet_dim, "buffer_dim": config.buffer_dim},
-                     "net_arch": {"pi": [config.hidden], "vf": [config.hidden]}}
+                tensorboard_log: str | Path | None = None, policy: str = "cells"):
+    """A fresh PPO / MaskablePPO with the chosen policy."""
+    policy_class, policy_kwargs = _policy(config, masking, policy)
     return algorithm(masking)(
-        "MultiInputPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
+        policy_class, venv, n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
         learning_rate=config.learning_rate, gamma=config.gamma, gae_lambda=config.gae_lambda,
-        clip_range=config.clip_range, ent_coef=config.ent_coef, vf_coef=config.vf_coef, seed=seed,
-        policy_kwargs=policy_kwargs, tensorboard_log=None if tensorboard_log is None else str(tensorboard_log),
-        device="cpu", verbose=0)
+        clip_range=config.clip_range, ent_coef=config.ent_coef, vf_coef=config.vf_coef, target_kl=config.target_kl,
+        seed=seed, policy_kwargs=policy_kwargs,
+        tensorboard_log=None if tensorboard_log is None else str(tensorboard_log), device="cpu", verbose=0)
 
 
-def load_agent(path: str | Path, masking: str = "project", venv: VecEnv | None = None):
-    """A saved agent (policy.zip); CheckpointError when missing or unreadable."""
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"policy file not found: {path}")
+def build_policy(observation_space: gym.spaces.Dict, action_space: gym.spaces.MultiDiscrete, config: AgentConfig,
+                 masking: str = "project", policy: str = "cells"):
+    """The policy network alone (what a planner needs), untrained."""
+    policy_class, policy_kwargs = _policy(config, masking, policy)
+    return policy_class(observation_space, action_space, lambda _: config.learning_rate, **policy_kwargs)
+
+
+def _refuse_legacy(folder: Path) -> None:
+    if (folder / LEGACY_POLICY_FILE).is_file() and not (folder / POLICY_FILE).is_file():
+        raise CheckpointError(f"{folder}: a pickled {LEGACY_POLICY_FILE} from an older pallet_suite; it is not "
+                              f"loaded, since unpickling can run code (retrain the planner with this version)")
+
+
+def _load_state(path: Path) -> dict:
     try:
-        return algorithm(masking).load(str(path), env=venv, device="cpu")
-    except (ValueError, KeyError, RuntimeError, OSError, EOFError) as exc:
-        raise CheckpointError(f"{path}: policy does not load ({str(exc).splitlines()[0]})") from None
-    except Exception as exc:  # zip/pickle errors of a corrupt file come in many types
-        raise CheckpointError(f"{path}: not a policy checkpoint ({type(exc).__name__})") from None
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # unpickling refusals and corrupt files come in many types
+        raise CheckpointError(f"{path}: not a weights file ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})"
+                              ) from None
+
+
+def load_policy_weights(module: torch.nn.Module, folder: str | Path) -> None:
+    """Load `policy.pt` from a checkpoint folder into a freshly built policy; CheckpointError if unusable."""
+    folder = Path(folder)
+    _refuse_legacy(folder)
+    path = folder / POLICY_FILE
+    if not path.is_file():
+        raise CheckpointError(f"policy weights not found: {path}")
+    state = _load_state(path)
+    try:
+        module.load_state_dict(state)
+    except (RuntimeError, KeyError, TypeError, AttributeError) as exc:
+        raise CheckpointError(f"{path}: weights do not fit this policy ({str(exc).splitlines()[0][:160]})") from None
+
+
+def save_agent(model, venv: VecNormalize, folder: str | Path) -> None:
+    """Policy weights, optimiser state and reward-normaliser statistics into `folder`, each atomically."""
+    folder = Path(folder)
+    weights = {k: v.detach().cpu().clone() for k, v in model.policy.state_dict().items()}
+    atomic_write(folder / POLICY_FILE, lambda handle: torch.save(weights, handle))
+    atomic_write(folder / OPTIMIZER_FILE, lambda handle: torch.save(model.policy.optimizer.state_dict(), handle))
+    stats = {"mean": float(venv.ret_rms.mean), "var": float(venv.ret_rms.var), "count": float(venv.ret_rms.count)}
+    atomic_write(folder / NORMALIZER_FILE, lambda handle: handle.write(json.dumps(stats).encode()))
+
+
+def restore_agent(model, venv: VecNormalize, folder: str | Path, timesteps: int) -> None:
+    """Load what `save_agent` wrote into a freshly built agent and normaliser."""
+    folder = Path(folder)
+    load_policy_weights(model.policy, folder)
+    if (folder / OPTIMIZER_FILE).is_file():
+        try:
+            model.policy.optimizer.load_state_dict(_load_state(folder / OPTIMIZER_FILE))
+        except (ValueError, KeyError, RuntimeError) as exc:
+            raise CheckpointError(f"{folder / OPTIMIZER_FILE}: does not fit this policy ({exc})") from None
+    try:
+        stats = json.loads((folder / NORMALIZER_FILE).read_text())
+        mean, var, count = (float(stats[k]) for k in ("mean", "var", "count"))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{folder / NORMALIZER_FILE}: unreadable ({exc})") from None
+    if not all(np.isfinite([mean, var, count])) or var < 0 or count <= 0:
+        raise CheckpointError(f"{folder / NORMALIZER_FILE}: statistics out of range")
+    venv.ret_rms.mean, venv.ret_rms.var, venv.ret_rms.count = np.float64(mean), np.float64(var), count
+    model.num_timesteps = int(timesteps)

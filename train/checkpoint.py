@@ -2,8 +2,9 @@
 
     DIR/config.json            the run's settings (scenario included), written when the run starts
     DIR/latest.json            {"checkpoint": "ckpt-...", "timesteps": T}: the newest complete checkpoint
-    DIR/ckpt-<T>/              policy.zip, vecnormalize.pkl, state.json, config.json and, for the
-                               online mask, mask.pt / mask.json / optimizer.pt / dataset.npz
+    DIR/ckpt-<T>/              policy.pt, policy_optimizer.pt, normalizer.json, state.json, config.json
+                               and, for the online mask, mask.pt / mask.json / optimizer.pt / dataset.npz
+                               (no pickles: tensors as state dicts, the rest JSON / npz)
     DIR/mask.pt, DIR/mask.json the newest mask, so `pallet eval --checkpoint DIR --mask learned` finds it
     DIR/episodes.csv           one row per finished episode
     DIR/updates.csv            one row per policy update (rates, utilisation, IoU, steps/s)
@@ -30,8 +31,11 @@ from pallet_suite.errors import CheckpointError
 
 CONFIG_FILE = "config.json"
 LATEST_FILE = "latest.json"
-POLICY_FILE = "policy.zip"
-NORMALIZER_FILE = "vecnormalize.pkl"
+POLICY_FILE = "policy.pt"
+POLICY_OPTIMIZER_FILE = "policy_optimizer.pt"
+NORMALIZER_FILE = "normalizer.json"
+LEGACY_POLICY_FILE = "policy.zip"
+DEMONSTRATIONS_FILE = "demonstrations.npz"
 STATE_FILE = "state.json"
 
 
@@ -79,6 +83,9 @@ def latest_checkpoint(path: str | Path) -> Path:
         return folder
     if (path / POLICY_FILE).is_file():
         return path
+    if (path / LEGACY_POLICY_FILE).is_file():
+        raise CheckpointError(f"{path}: a pickled {LEGACY_POLICY_FILE} from an older pallet_suite; it is not loaded, "
+                              f"since unpickling can run code (retrain the planner with this version)")
     raise CheckpointError(f"no trained planner at {path} (needs {LATEST_FILE} or {POLICY_FILE})")
 
 

@@ -29,9 +29,11 @@ from pallet_suite.labelling.states import Query
 from pallet_suite.masks.base import MaskProvider
 from pallet_suite.pallet import PalletState
 from pallet_suite.scenario import Scenario
+from train.cell_obs import CellObservation
 from train.mask_dataset import RecordingPolicy
 
 MASKS = ("online", "heuristic", "none", "physics")
+POLICIES = ("cells", "paper")
 MASKINGS = ("project", "logits")
 CHOICES = ("policy", "random")
 
@@ -112,10 +114,13 @@ class EnvSpec:
     selection: str = "policy"
     placement: str = "policy"
     record_probability: float = 0.1
+    policy: str = "cells"
 
     def __post_init__(self) -> None:
         if self.mask not in MASKS:
             raise PalletError(f"unknown mask '{self.mask}' (known: {', '.join(MASKS)})")
+        if self.policy not in POLICIES:
+            raise PalletError(f"unknown policy '{self.policy}' (known: {', '.join(POLICIES)})")
         if self.selection not in CHOICES or self.placement not in CHOICES:
             raise PalletError(f"selection and placement must be one of {CHOICES}")
 
@@ -130,6 +135,8 @@ class EnvSpec:
                             selection="policy" if online else self.selection, placement=self.placement)
             wrapped = TrainEnv(env, external, record=online,
                                recording=RecordingPolicy(self.record_probability), seed=seed + rank)
+            if self.policy == "cells":  # the learned mask narrows `allowed` in the main process
+                wrapped = CellObservation(wrapped, None if online else env.mask)
             return Monitor(wrapped, info_keywords=("end_reason", "utilization", "placed"))
 
         return build

@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from pallet_suite.cells import MASK_CHANNELS
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.farm import LabelFarm
@@ -174,6 +175,54 @@ class MaskVecEnv(VecEnvWrapper):
             for (i, slot, index), m in zip(where, result):
                 out[i, slot, index] = m
         return out
+
+
+class CellMaskVecEnv(VecEnvWrapper):
+    """The learned mask for the per-cell policy: narrows each observation's `allowed` maps in this process.
+
+    The env processes compute every option's channels and their fit maps (`train.cell_obs`); here
+    one batched forward pass over all option rows of all envs turns the mask channels into the
+    network's verdict, and `allowed` becomes fit and verdict. The chosen option's map goes to its env
+    with the action, so the env's projection is the identity and its verdict matches the policy's
+    view. Random selection is not offered with the per-cell policy (the slot is part of its action).
+    """
+
+    def __init__(self, venv: VecEnv, mask: LearnedMask, scenario: Scenario) -> None:
+        super().__init__(venv)
+        self.mask, self.orientations = mask, len(scenario.orientations)
+        self._obs: dict[str, np.ndarray] | None = None
+
+    def _narrow(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        used = (obs["rows"] >= 0) & (obs["allowed"].reshape(*obs["rows"].shape, -1).max(axis=2) > 0)
+        if used.any():
+            inputs = obs["cells"][used][:, list(MASK_CHANNELS)]
+            verdict = self.mask.feasible_encoded(inputs)
+            obs["allowed"][used] = obs["allowed"][used] * verdict
+        self._obs = obs
+        return obs
+
+    def reset(self):
+        return self._narrow(self.venv.reset())
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions, dtype=np.int64)
+        grid = self._obs["allowed"].shape[2:]
+        sent = []
+        for i, action in enumerate(actions):
+            row = int(action[0]) * self.orientations + int(action[1])
+            k = np.flatnonzero(self._obs["rows"][i] == row)
+            given = self._obs["allowed"][i, k[0]] > 0.5 if len(k) else np.zeros(grid, dtype=bool)
+            sent.append((action, given))
+        self.venv.step_async(sent)
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for info in infos:  # the terminal observation is read for the value bootstrap: narrow it too
+            terminal = info.get("terminal_observation")
+            if terminal is not None:
+                batch = self._narrow({k: v[None] for k, v in terminal.items()})
+                info["terminal_observation"] = {k: v[0] for k, v in batch.items()}
+        return self._narrow(obs), rewards, dones, infos
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,9 @@
 """The trained policy as a `Planner`: what `pallet eval --checkpoint`, `pallet demo`, the arm and the real cell call.
 
 `PolicyPlanner.load(path)` takes a run folder (it follows `latest.json`) or a checkpoint folder
-(such as `assets/checkpoints/paper/`). The planner carries out the whole trained method, so a
+(such as `assets/checkpoints/paper/`), and returns the planner of the run's policy: a
+`train.cell_planner.CellPolicyPlanner` for the per-cell policy, or this class for the paper's
+factorised policy. For the paper's policy the planner carries out the whole trained method, so a
 caller that executes its placement directly (the robosuite task, the hardware cell) gets a cell the
 method would have used: the policy picks slot, orientation and cell (deterministically); random
 selection / placement runs replace the slot / cell as in training; the cell is then projected onto
@@ -16,13 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
+from pallet_suite.envs.palletize import PalletEnv
 from pallet_suite.envs.projection import nearest_feasible
 from pallet_suite.errors import CheckpointError, PalletError
 from pallet_suite.masks.base import MaskProvider
 from pallet_suite.masks.registry import make_mask
 from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.scenario import Scenario
-from train.checkpoint import CONFIG_FILE, POLICY_FILE, latest_checkpoint, read_json
+from train.cell_obs import CellObserver
+from train.cell_planner import CellPolicyPlanner
+from train.checkpoint import CONFIG_FILE, latest_checkpoint, read_json
 from train.envs import marginal_action_mask
 from train.observation import ObservationCodec
 
@@ -45,15 +50,17 @@ class PolicyPlanner(Planner):
         self.reset(seed)
 
     @classmethod
-    def load(cls, path: str | Path, scenario: Scenario | None = None, seed: int = 0) -> "PolicyPlanner":
-        """The planner in a run or checkpoint folder; CheckpointError if missing, corrupt or for another grid."""
-        from train.agent import load_agent
+    def load(cls, path: str | Path, scenario: Scenario | None = None, seed: int = 0, verify: int = 0) -> Planner:
+        """The planner in a run or checkpoint folder (a `CellPolicyPlanner` for a per-cell run, with
+        decision-time verification of its best `verify` actions); CheckpointError if missing,
+        corrupt, pickled by an older version or for another grid. Nothing in the folder is unpickled."""
+        from train.agent import build_policy, load_policy_weights
         from train.run import RunConfig
 
         folder = latest_checkpoint(path)
         try:
             config = RunConfig.from_dict(read_json(folder / CONFIG_FILE))
-        except (TypeError, KeyError, PalletError) as exc:
+        except (TypeError, KeyError, AttributeError, PalletError) as exc:
             raise CheckpointError(f"{folder / CONFIG_FILE}: not a training config ({exc})") from None
         trained = config.load_scenario()
         if scenario is not None and scenario.grid_shape != trained.grid_shape:
@@ -65,10 +72,20 @@ class PolicyPlanner(Planner):
             raise CheckpointError(f"{path}: trained with buffer {trained.buffer_size} and orientations "
                                   f"{list(trained.orientations)}, the scenario '{scenario.name}' differs")
         scenario = scenario or trained
-        model = load_agent(folder / POLICY_FILE, config.masking)
         mask = make_mask(eval_mask_name(config.mask), scenario, folder if config.mask == "online" else None,
                          seed=seed)
-        planner = cls(model, scenario, mask, config.selection, config.placement, config.masking, seed)
+        env = PalletEnv(scenario=scenario, mask="none")
+        if config.policy == "cells":
+            space = CellObserver(scenario).space
+            policy = build_policy(space, env.action_space, config.agent, config.masking, "cells")
+            load_policy_weights(policy, folder)
+            planner: Planner = CellPolicyPlanner(policy, scenario, mask, verify=verify, seed=seed)
+        else:
+            if verify:
+                raise PalletError("--verify needs a per-cell policy checkpoint (this one has the paper's policy)")
+            policy = build_policy(env.observation_space, env.action_space, config.agent, config.masking, "paper")
+            load_policy_weights(policy, folder)
+            planner = cls(policy, scenario, mask, config.selection, config.placement, config.masking, seed)
         planner.mask_name, planner.folder = eval_mask_name(config.mask), folder
         return planner
 

@@ -22,23 +22,25 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
-from stable_baselines3.common.vec_env import VecNormalize
 from tqdm import tqdm
 
 from pallet_suite.errors import PalletError
 from pallet_suite.scenario import Scenario, parse_scenario
-from train.agent import MASKINGS, AgentConfig, build_agent, load_agent, normalize
-from train.checkpoint import (CONFIG_FILE, LATEST_FILE, NORMALIZER_FILE, POLICY_FILE, STATE_FILE, CsvLog,
-                              latest_checkpoint, read_json, save_checkpoint, write_json)
+from train.agent import MASKINGS, POLICIES, AgentConfig, build_agent, normalize, restore_agent, save_agent
+from train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, STATE_FILE, CsvLog, latest_checkpoint,
+                              read_json, save_checkpoint, write_json)
 from train.envs import EnvSpec, make_vec_env
 from train.lock import RunLock
-from train.online_mask import MaskVecEnv, OnlineMask, OnlineMaskConfig
+from train.online_mask import CellMaskVecEnv, MaskVecEnv, OnlineMask, OnlineMaskConfig
+from train.warm_start import WarmStartConfig, warm_start
 
 EPISODE_COLUMNS = ("timesteps", "episode", "reward", "length", "end_reason", "utilization", "placed")
 UPDATE_COLUMNS = ("timesteps", "update", "wall_s", "steps_per_s", "episodes", "utilization", "reward",
                   "length", "infeasible_rate", "unstable_rate", "success_rate", "mask_iou", "mask_precision",
                   "mask_recall", "dataset", "labelled", "label_s", "mask_train_s")
 END_REASONS = ("infeasible", "unstable", "success")
+WARM_STARTS = ("none", "greedy")
+WARM_START_FILE = "warm_start.json"
 WINDOW = 100
 
 
@@ -58,13 +60,27 @@ class RunConfig:
     checkpoint_every: int = 1
     agent: AgentConfig = field(default_factory=AgentConfig)
     online: OnlineMaskConfig = field(default_factory=OnlineMaskConfig)
+    policy: str = "cells"
+    warm_start: str = "none"
+    warm: WarmStartConfig = field(default_factory=WarmStartConfig)
+    demonstrations: str | None = None
 
     def __post_init__(self) -> None:
         if self.steps < 1:
             raise PalletError(f"--steps must be positive, got {self.steps}")
         if self.masking not in MASKINGS:
             raise PalletError(f"unknown masking '{self.masking}' (known: {', '.join(MASKINGS)})")
-        EnvSpec(self.load_scenario(), self.mask, self.selection, self.placement, self.record_probability)
+        if self.policy not in POLICIES:
+            raise PalletError(f"unknown policy '{self.policy}' (known: {', '.join(POLICIES)})")
+        if self.warm_start not in WARM_STARTS:
+            raise PalletError(f"unknown warm start '{self.warm_start}' (known: {', '.join(WARM_STARTS)})")
+        if self.policy == "cells" and self.selection == "random":
+            raise PalletError("random selection is an ablation of the paper's policy: add --policy paper")
+        if self.policy == "cells" and self.masking != "project":
+            raise PalletError("the per-cell policy masks its own logits: --masking logits needs --policy paper")
+        if self.warm_start != "none" and self.policy != "cells":
+            raise PalletError("--warm-start greedy needs the per-cell policy (--policy cells)")
+        EnvSpec(self.load_scenario(), self.mask, self.selection, self.placement, self.record_probability, self.policy)
 
     def load_scenario(self) -> Scenario:
         return parse_scenario(self.scenario, source="run config")
@@ -75,8 +91,9 @@ class RunConfig:
     @classmethod
     def from_dict(cls, data: dict) -> "RunConfig":
         data = dict(data)
+        data.setdefault("policy", "paper")  # runs from before the per-cell policy
         data["online"] = OnlineMaskConfig.migrate(data.get("online", {}))
-        for key, kind in (("agent", AgentConfig), ("online", OnlineMaskConfig)):
+        for key, kind in (("agent", AgentConfig), ("online", OnlineMaskConfig), ("warm", WarmStartConfig)):
             given = data.get(key, {})
             unknown = sorted(set(given) - {f.name for f in fields(kind)})
             if unknown:
@@ -195,39 +212,51 @@ class TrainingRun:
         return run
 
     # ---- building ----------------------------------------------------------------------------
-    def _build(self):
+    def _build(self, progress: bool):
         config = self.config
-        spec = EnvSpec(self.scenario, config.mask, config.selection, config.placement, config.record_probability)
+        spec = EnvSpec(self.scenario, config.mask, config.selection, config.placement, config.record_probability,
+                       config.policy)
         venv = make_vec_env(spec, config.envs, config.seed)
         if config.mask == "online":
             self.online = OnlineMask(self.scenario, config.online, config.seed)
-            venv = MaskVecEnv(venv, self.online.provider, self.scenario, config.selection, config.seed)
-        resumed = (self.out / LATEST_FILE).is_file()
-        if resumed:
+            venv = (CellMaskVecEnv(venv, self.online.provider, self.scenario) if config.policy == "cells" else
+                    MaskVecEnv(venv, self.online.provider, self.scenario, config.selection, config.seed))
+        venv = normalize(venv, config.agent)
+        model = build_agent(venv, config.agent, config.masking, config.seed, policy=config.policy)
+        model.set_logger(configure(str(self.out / "tb"), ["tensorboard"]))
+        self.venv, self.model = venv, model
+        if (self.out / LATEST_FILE).is_file():
             folder = latest_checkpoint(self.out)
-            venv = VecNormalize.load(str(folder / NORMALIZER_FILE), venv)
-            model = load_agent(folder / POLICY_FILE, config.masking, venv)
             state = read_json(folder / STATE_FILE)
+            restore_agent(model, venv, folder, int(state["timesteps"]))
             self.episode_count, self.update_count = int(state["episodes"]), int(state["updates"])
             if self.online is not None:
                 self.online.load(folder)
             for name in ("episodes.csv", "updates.csv"):
                 CsvLog.truncate(self.out / name, model.num_timesteps)
-        else:
-            for name in ("episodes.csv", "updates.csv"):  # rows of a run killed before its first checkpoint
-                CsvLog.truncate(self.out / name, 0)
-            venv = normalize(venv, config.agent)
-            model = build_agent(venv, config.agent, config.masking, config.seed)
-        model.set_logger(configure(str(self.out / "tb"), ["tensorboard"]))
-        return venv, model
+            return
+        for name in ("episodes.csv", "updates.csv"):  # rows of a run killed before its first checkpoint
+            CsvLog.truncate(self.out / name, 0)
+        if config.warm_start == "greedy":
+            self._warm_start(progress)
+
+    def _warm_start(self, progress: bool) -> None:
+        """Clone greedy into the fresh policy, keep the demonstrations, checkpoint at step 0."""
+        given = self.config.demonstrations
+        kept = self.out / DEMONSTRATIONS_FILE
+        source = given if given is not None else (kept if kept.is_file() else None)
+        figures = warm_start(self.model.policy, self.scenario, self.config.warm, self.config.seed,
+                             demonstrations=source, out=kept, progress=progress,
+                             log=tqdm.write if progress else (lambda _: None))
+        write_json(self.out / WARM_START_FILE, figures)
+        self.checkpoint()
 
     # ---- checkpoints -------------------------------------------------------------------------
     def checkpoint(self) -> Path:
         """Policy, normaliser, mask (weights, optimiser, dataset) and counters, atomically."""
 
         def fill(folder: Path) -> None:
-            self.model.save(str(folder / POLICY_FILE))
-            self.venv.save(str(folder / NORMALIZER_FILE))
+            save_agent(self.model, self.venv, folder)
             write_json(folder / CONFIG_FILE, self.config.to_dict())
             write_json(folder / STATE_FILE, {"timesteps": int(self.model.num_timesteps),
                                              "episodes": self.episode_count, "updates": self.update_count})
@@ -244,7 +273,7 @@ class TrainingRun:
     # ---- training ----------------------------------------------------------------------------
     def train(self, progress: bool = True) -> dict:
         """Train up to `config.steps` env steps; returns the last update's metrics."""
-        self.venv, self.model = self._build()
+        self._build(progress)
         episodes = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS)
         updates = CsvLog(self.out / "updates.csv", UPDATE_COLUMNS)
         self.episodes, self.updates = _Sink(episodes), _Sink(updates)

@@ -1,9 +1,10 @@
-"""`pallet demo`: the main job. The bundled trained planner stacks a few episodes with physics verification.
+"""`pallet demo`: the main job. The bundled learned planner stacks a few episodes, next to greedy on the same seeds.
 
-Loads `assets/checkpoints/<preset>/` (or `--checkpoint DIR`), plays seeded episodes in the teleport
-env with the planner's own mask (every placement is judged by the MuJoCo stability oracle with the
-scenario's placement noise), prints the Table II metrics and writes a picture of the best final
-pallet.
+Loads `assets/checkpoints/<preset>/` (or `--checkpoint DIR`) and plays seeded episodes in the
+teleport env with the planner's own learned mask; every placement is judged by the MuJoCo stability
+oracle. The physics-aware greedy planner plays the same seeds, so the gap (or the lead) is plain.
+Prints the Table II metrics of both and writes a picture of the learned planner's best final pallet,
+with the box that ended it, if one did, outlined and named with its verdict.
 """
 from __future__ import annotations
 
@@ -12,19 +13,22 @@ from pathlib import Path
 
 import click
 
-from pallet_suite.commands.options import execution_noise_option, scenario_options
-from pallet_suite.scenario import ASSETS_DIR
+from pallet_suite.commands.options import execution_noise_option, scenario_options, verify_option
+from pallet_suite.resources import asset
 
-CHECKPOINTS_DIR = ASSETS_DIR / "checkpoints"
+TABLE = ("space_utilization", "success_rate", "infeasible_rate", "unstable_rate", "mean_episode_length",
+         "mean_episode_reward")
 
 
 def bundled_checkpoint(preset: str) -> Path:
     """The bundled planner folder of a preset; CheckpointError naming the ones that exist."""
     from pallet_suite.errors import CheckpointError
+    from train.checkpoint import POLICY_FILE
 
-    folder = CHECKPOINTS_DIR / preset
-    if not (folder / "policy.zip").is_file():
-        have = sorted(p.name for p in CHECKPOINTS_DIR.glob("*") if (p / "policy.zip").is_file())
+    root = asset("checkpoints")
+    folder = root / preset
+    if not (folder / POLICY_FILE).is_file():
+        have = sorted(p.name for p in root.glob("*") if (p / POLICY_FILE).is_file())
         raise CheckpointError(f"no bundled checkpoint for preset '{preset}' (bundled: {', '.join(have) or 'none'}); "
                               f"train one with `pallet train --preset {preset} --steps N --out DIR` and pass "
                               f"--checkpoint DIR")
@@ -34,46 +38,61 @@ def bundled_checkpoint(preset: str) -> Path:
 @click.command()
 @scenario_options(default="paper")
 @execution_noise_option
+@verify_option(default=0)
 @click.option("--checkpoint", type=click.Path(), default=None, help="Planner folder (default: the bundled one).")
 @click.option("--episodes", default=3, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=int, help="Episode i uses seed + i.")
 @click.option("--out", default="demo_pallet.png", show_default=True, type=click.Path(dir_okay=False),
-              help="Picture of the best final pallet.")
+              help="Picture of the learned planner's best final pallet (.png).")
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
-def demo(scenario, checkpoint, episodes, seed, out, as_json) -> None:
-    """Run the bundled trained planner for a few episodes, print the metrics, draw the final pallet."""
+def demo(scenario, verify, checkpoint, episodes, seed, out, as_json) -> None:
+    """Run the bundled learned planner and greedy on the same seeds, print both, draw the learned pallet."""
     from tqdm import tqdm
 
     from pallet_suite.envs.palletize import PalletEnv
+    from pallet_suite.errors import PalletError
     from pallet_suite.evaluation import summarize
+    from pallet_suite.planners.greedy import GreedyPlanner
     from pallet_suite.planners.rollout import run_episode
     from pallet_suite.render import render_pallet
     from train.planner import PolicyPlanner
 
+    if Path(out).suffix.lower() != ".png":
+        raise PalletError(f"--out must name a .png file, got {out}")
     folder = Path(checkpoint) if checkpoint else bundled_checkpoint(scenario.name)
-    planner = PolicyPlanner.load(folder, scenario=scenario, seed=seed)
-    env = PalletEnv(scenario=scenario, mask=planner.mask)
-    stats, best = [], None
+    planner = PolicyPlanner.load(folder, scenario=scenario, seed=seed, verify=verify)
+    learned_env = PalletEnv(scenario=scenario, mask=planner.mask)
+    greedy, greedy_env = GreedyPlanner(scenario, seed=seed), PalletEnv(scenario=scenario, mask="heuristic")
+    learned, baseline, best = [], [], None
     for i in tqdm(range(episodes), desc="demo", disable=as_json, leave=False):
-        episode = run_episode(env, planner, seed + i)
-        stats.append(episode)
+        episode = run_episode(learned_env, planner, seed + i)
+        learned.append(episode)
         if best is None or episode.utilization > best[0].utilization:
-            best = (episode, env.state.copy())
-    summary = summarize(stats)
+            best = (episode, learned_env.state.copy())
+        baseline.append(run_episode(greedy_env, greedy, seed + i))
+    ours, theirs = summarize(learned), summarize(baseline)
     episode, state = best
-    title = (f"{scenario.name}: {episode.placed} boxes, utilisation {episode.utilization:.2f}, "
+    ended = None
+    if episode.ending is not None and episode.end_reason == "unstable":
+        e = episode.ending
+        ended = (state.candidate(e.box, e.orientation, *e.cell), e.verdict)
+    title = (f"{scenario.name}, {planner.name}: {episode.placed} boxes, utilisation {episode.utilization:.2f}, "
              f"end {episode.end_reason or 'truncated'}")
-    picture = render_pallet(state, out, title=title)
+    picture = render_pallet(state, out, title=title, ended=ended)
     if as_json:
-        click.echo(json.dumps({**summary, "picture": str(picture), "checkpoint": str(folder),
-                               "episodes_detail": [s.as_dict() for s in stats]}, indent=2))
+        click.echo(json.dumps({**ours, "greedy": theirs, "picture": str(picture), "checkpoint": str(folder),
+                               "planner": planner.name, "verify": verify,
+                               "episodes_detail": [s.as_dict() for s in learned],
+                               "greedy_detail": [s.as_dict() for s in baseline]}, indent=2))
         return
-    click.echo(f"planner {folder} on {scenario.name} (mask {planner.mask_name}), {episodes} episodes, "
-               f"every placement checked by MuJoCo")
-    for s in stats:
-        click.echo(f"  seed {s.seed}: {s.placed} boxes, utilisation {s.utilization:.3f}, reward {s.reward:.3f}, "
-                   f"end {s.end_reason or 'truncated'}")
-    for key in ("space_utilization", "success_rate", "infeasible_rate", "unstable_rate", "mean_episode_length",
-                "mean_episode_reward"):
-        click.echo(f"  {key:22s} {summary[key]:.3f}")
+    noise = "with execution noise" if not scenario.execution_noise.exact else "exact execution"
+    click.echo(f"{planner.name} from {folder} on {scenario.name} (mask {planner.mask_name}, {noise}), "
+               f"{episodes} episodes; every placement judged by MuJoCo")
+    for ours_ep, greedy_ep in zip(learned, baseline):
+        click.echo(f"  seed {ours_ep.seed}: learned {ours_ep.placed} boxes, utilisation {ours_ep.utilization:.3f}, "
+                   f"end {ours_ep.end_reason or 'truncated'} | greedy {greedy_ep.placed} boxes, "
+                   f"{greedy_ep.utilization:.3f}, end {greedy_ep.end_reason or 'truncated'}")
+    click.echo(f"  {'':22s} {'learned':>8s} {'greedy':>8s}")
+    for key in TABLE:
+        click.echo(f"  {key:22s} {ours[key]:8.3f} {theirs[key]:8.3f}")
     click.echo(f"  wrote {picture}")

@@ -10,7 +10,8 @@ import json
 
 import click
 
-from pallet_suite.commands.options import planner_options, resolve_planner, scenario_options
+from pallet_suite.commands.options import (execution_noise_option, planner_options, resolve_planner, scenario_options,
+                                           verify_option)
 
 EXIT_CODES = {"safe_stop": 3, "refused": 1}
 
@@ -18,13 +19,22 @@ EXIT_CODES = {"safe_stop": 3, "refused": 1}
 @click.command()
 @click.option("--target", type=click.Choice(["robosuite", "hardware"]), required=True)
 @scenario_options(default="real")
+@execution_noise_option
 @planner_options
+@verify_option(default=6)
 @click.option("--episodes", default=1, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option("--robot", default="UR5e", show_default=True, help="robosuite robot (UR5e or Panda).")
 @click.option("--video", type=click.Path(dir_okay=False), default=None, help="robosuite: write an mp4.")
 @click.option("--record", type=click.Path(file_okay=False), default=None,
               help="robosuite: write a demo in robosuite's hdf5 layout to this folder.")
+@click.option("--controller", default=None,
+              help="robosuite: controller name or JSON config file (the executor needs OSC_POSE delta control).")
+@click.option("--video-camera", default="cellview", show_default=True, help="robosuite: camera of the video.")
+@click.option("--video-size", nargs=2, type=click.IntRange(16, 4096), default=(640, 480), show_default=True,
+              help="robosuite: video width and height in pixels.")
+@click.option("--fps", type=click.FloatRange(0.1, 120), default=10.0, show_default=True, help="robosuite: video frame rate.")
+@click.option("--verbose", is_flag=True, help="robosuite: show robosuite's own log messages.")
 @click.option("--camera", default="synthetic", show_default=True,
               help="hardware: synthetic, realsense, or a video/image-pattern file.")
 @click.option("--calibration", "calibration_file", type=click.Path(dir_okay=False), default=None,
@@ -50,16 +60,19 @@ EXIT_CODES = {"safe_stop": 3, "refused": 1}
 @click.option("--yes", is_flag=True, help="hardware: skip the confirmation before moving a real arm.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 @click.pass_context
-def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, episodes, seed, robot, video, record,
-           camera, calibration_file, tags_file, can_interface, can_channel, bitrate, can_log, dry_run, inject_fault,
+def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, verify, episodes, seed, robot, video,
+           record, controller, video_camera, video_size, fps, verbose, camera, calibration_file, tags_file, can_interface, can_channel, bitrate, can_log, dry_run, inject_fault,
            no_pile_check, picture, yes, as_json) -> None:
     """Check plans with a robot: in robosuite (arm physics) or on the cell over CAN."""
+    verify = verify if checkpoint else 0  # --verify concerns trained planners; greedy checks by design
     if target == "robosuite":
-        planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
-        from pallet_suite.arm.deploy import run_robosuite_deploy
+        from pallet_suite.arm.deploy import VideoSettings, run_robosuite_deploy
 
+        settings = VideoSettings(video_camera, video_size[0], video_size[1], fps)
+        planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
         report = run_robosuite_deploy(scenario, planner, episodes=episodes, seed=seed, robot=robot,
-                                      video=video, record=record, progress=not as_json)
+                                      video=video, record=record, progress=not as_json, controller=controller,
+                                      video_settings=settings, verbose=verbose)
     else:
         from hardware.can.bus import resolve_bus
         from hardware.deploy import check_inputs, run_hardware_deploy
@@ -72,7 +85,7 @@ def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, 
         fault = FaultPlan.parse(inject_fault) if inject_fault else None
         check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault)
         bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
-        planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
+        planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
         if not dry_run and not yes:
             click.confirm(f"Move the real arm on {bus} ({bus.bitrate} bit/s, from the {bus.source})?", abort=True)
         report = run_hardware_deploy(scenario, planner, camera=camera, dry_run=dry_run, can_log=can_log, seed=seed,

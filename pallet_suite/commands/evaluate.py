@@ -5,13 +5,15 @@ import json
 
 import click
 
-from pallet_suite.commands.options import execution_noise_option, planner_options, resolve_planner, scenario_options
+from pallet_suite.commands.options import (execution_noise_option, planner_options, resolve_planner, scenario_options,
+                                           verify_option)
 
 
 @click.command()
 @planner_options
 @scenario_options(default="paper")
 @execution_noise_option
+@verify_option(default=0)
 @click.option("--episodes", default=100, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=int, help="Episode i uses seed + i.")
 @click.option("--mask", "mask_name", default=None,
@@ -21,12 +23,15 @@ from pallet_suite.commands.options import execution_noise_option, planner_option
 @click.option("--render", type=click.Path(dir_okay=False), default=None,
               help="Write the first episode as an animated .gif or a .png contact sheet.")
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
-def evaluate(planner_name, checkpoint, scenario, episodes, seed, mask_name, workers, render, as_json) -> None:
+def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_name, workers, render, as_json) -> None:
     """Run K seeded episodes and report Table II: utilisation, end reasons, length, reward (95 % intervals)."""
+    from pallet_suite.errors import PalletError
     from pallet_suite.evaluation import evaluate as run_evaluation
     from pallet_suite.masks.registry import make_mask
 
-    planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed)
+    if verify and not checkpoint:
+        raise PalletError("--verify applies to a trained planner (--checkpoint); greedy verifies by design")
+    planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
     # A trained planner is judged with the mask it was trained with; its run folder holds the weights.
     mask_name = mask_name or getattr(planner, "mask_name", "heuristic")
     mask_checkpoint = getattr(planner, "folder", None) if mask_name == "learned" else None

@@ -50,8 +50,15 @@ def planner_options(func: Callable) -> Callable:
                         help="Planner without learning: random, dbl, heightmap-min, greedy, ...")(func)
 
 
+def verify_option(default: int) -> Callable:
+    """Adds --verify K: physics-check a trained planner's K most likely actions at decision time."""
+    return click.option("--verify", default=default, show_default=True, type=click.IntRange(0),
+                        help="Trained planners: physics-check the K most likely actions at each decision and "
+                             "play the first that holds (0: the learned planner alone, no simulation).")
+
+
 def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: str | None, seed: int = 0,
-                    default: str = "greedy"):
+                    default: str = "greedy", verify: int = 0):
     """A Planner from --planner or --checkpoint (not both); the checkpoint path is checked first."""
     from pallet_suite.errors import CheckpointError, PalletError
 
@@ -62,7 +69,7 @@ def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: st
             raise CheckpointError(f"checkpoint not found: {checkpoint}")
         from train.planner import PolicyPlanner
 
-        return PolicyPlanner.load(checkpoint, scenario=scenario)
+        return PolicyPlanner.load(checkpoint, scenario=scenario, seed=seed, verify=verify)
     from pallet_suite.planners.registry import make_planner
 
     return make_planner(planner_name or default, scenario, seed=seed)

@@ -162,6 +162,14 @@ class LearnedMask(MaskProvider):
     def feasible(self, state: PalletState, box: Box, orientation: int) -> np.ndarray:
         return self.feasible_batch([(state, box, orientation)])[0]
 
+    def feasible_encoded(self, inputs: np.ndarray) -> np.ndarray:
+        """bool[B, L, W] from inputs already encoded for this network (the per-cell observation's
+        mask channels), before the fit restriction: what the training loop uses, since the env
+        process has already computed the channels."""
+        self.model.eval()
+        with torch.inference_mode():
+            return self.model(torch.as_tensor(inputs)).numpy() > self._logit_threshold
+
 
 def _files(path: str | Path) -> tuple[Path, Path]:
     """(weights, config) paths for a checkpoint folder or its weights file."""

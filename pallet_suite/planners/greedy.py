@@ -14,10 +14,8 @@ higher is better (every term is scaled to about [0, 1]):
   - w_crush    * strength * share of the footprint resting on soft tops (a heavy box crushes them)
 
 `strength` is the box's density x rigidity over the catalog's largest. The best `verify` candidates
-are then dropped in the stability oracle `samples` times with the scenario's placement noise (the
-planner's own seeded draws) and the first one that stays well inside the scenario's thresholds (half
-of each) in every sample is chosen; failing that the first stable one; failing that the
-best-scored one.
+are then checked by physics (`pallet_suite.planners.verify`): dropped `samples` times with the
+scenario's placement noise, the first that stays well inside the thresholds wins.
 """
 from __future__ import annotations
 
@@ -28,8 +26,9 @@ import numpy as np
 from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.planners.base import Placement, Planner, PlanningState
-from pallet_suite.planners.options import Option, enumerate_options, filled_slots, give_up
 from pallet_suite.planners.features import StepContext, box_strength, cell_terms
+from pallet_suite.planners.options import Option, enumerate_options, filled_slots, give_up
+from pallet_suite.planners.verify import verify_candidates
 from pallet_suite.scenario import Scenario
 
 
@@ -98,22 +97,9 @@ class GreedyPlanner(Planner):
         return np.where(option.drop >= 0, score, -np.inf)
 
     def check(self, state: PlanningState, ranked: list[tuple[float, Option, int, int]]) -> Placement:
-        """The first candidate that physics keeps well inside the thresholds (see the module docstring)."""
-        pallet, limits = state.pallet, self.scenario.thresholds
-        first_stable = None
-        for _, option, x, y in ranked:
-            candidate = pallet.candidate(option.box, option.orientation, x, y)
-            verdicts = [self.oracle.judge(pallet, candidate, self.rng) for _ in range(self.samples)]
-            if not all(v.stable for v in verdicts):
-                continue
-            if all(v.drift < limits.drift / 2 and v.tilt_deg < limits.tilt_deg / 2 and v.sink < limits.sink / 2
-                   for v in verdicts):
-                return option.placement(x, y)
-            first_stable = first_stable or option.placement(x, y)
-        if first_stable is not None:
-            return first_stable
-        _, option, x, y = ranked[0]
-        return option.placement(x, y)
+        """The first candidate that physics keeps well inside the thresholds (`verify_candidates`)."""
+        return verify_candidates(self.oracle, state, [option.placement(x, y) for _, option, x, y in ranked],
+                                 self.samples, self.rng)
 
 
 class RandomSelectionPlanner(GreedyPlanner):

@@ -5,7 +5,7 @@ import pytest
 from click.testing import CliRunner
 
 from pallet_suite.cli import main
-from pallet_suite.commands.demo import CHECKPOINTS_DIR
+from pallet_suite.resources import asset
 from train.agent import AgentConfig
 from train.run import RunConfig, TrainingRun
 
@@ -22,6 +22,8 @@ def test_demo_with_a_run_folder_prints_metrics_and_draws(tmp_path, quick):
     report = json.loads(result.output)
     assert report["episodes"] == 2 and len(report["episodes_detail"]) == 2
     assert 0.0 <= report["space_utilization"] <= quick.max_reachable_utilization + 1e-9
+    assert report["greedy"]["episodes"] == 2  # greedy on the same seeds, side by side
+    assert [d["seed"] for d in report["greedy_detail"]] == [d["seed"] for d in report["episodes_detail"]]
     assert picture.stat().st_size > 5_000
 
 
@@ -33,8 +35,9 @@ def test_missing_bundled_checkpoint_is_one_clear_line():
 
 @pytest.mark.parametrize("preset", ["paper", "real"])
 def test_bundled_checkpoints_exist_and_are_small(preset):
-    folder = CHECKPOINTS_DIR / preset
-    assert (folder / "policy.zip").is_file() and (folder / "config.json").is_file()
+    folder = asset("checkpoints", preset)
+    assert (folder / "policy.pt").is_file() and (folder / "config.json").is_file()
+    assert not list(folder.glob("*.zip")) and not list(folder.glob("*.pkl"))  # nothing pickled ships
     assert sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()) < 5_000_000
 
 
@@ -42,4 +45,4 @@ def test_bundled_real_planner_demo_runs(tmp_path):
     picture = tmp_path / "real.png"
     result = CliRunner().invoke(main, ["demo", "--preset", "real", "--episodes", "1", "--out", str(picture)])
     assert result.exit_code == 0, result.output
-    assert "space_utilization" in result.output and picture.is_file()
+    assert "space_utilization" in result.output and "greedy" in result.output and picture.is_file()

@@ -42,8 +42,8 @@ def test_resume_after_kill_loses_nothing_and_plot_draws(tmp_path):
     latest = json.loads((out / "latest.json").read_text())
     assert latest["timesteps"] == killed_at + 64
     folder = out / latest["checkpoint"]
-    assert {"policy.zip", "vecnormalize.pkl", "mask.pt", "mask.json", "dataset.npz", "optimizer.pt",
-            "state.json"} <= {p.name for p in folder.iterdir()}
+    assert {"policy.pt", "policy_optimizer.pt", "normalizer.json", "mask.pt", "mask.json", "dataset.npz",
+            "optimizer.pt", "state.json"} <= {p.name for p in folder.iterdir()}
     assert len(list(out.glob("ckpt-*"))) == 1
     updates = _rows(out / "updates.csv")
     steps = [int(r["timesteps"]) for r in updates]
@@ -84,3 +84,25 @@ def test_resume_refuses_settings_it_does_not_know(tmp_path):
     (out / "config.json").write_text(json.dumps(config))
     result = CliRunner().invoke(main, ["train", "--out", str(out), "--resume", "--steps", "64"])
     assert result.exit_code == 2 and "warp_factor" in result.output
+
+
+def test_warm_start_clones_greedy_then_ppo_continues(tmp_path):
+    """A tiny warm start on quick: demonstrations written, the clone checkpointed at step 0, PPO after it."""
+    out = tmp_path / "warm"
+    result = CliRunner().invoke(main, ["train", *TINY, "--steps", "32", "--out", str(out), "--warm-start", "greedy",
+                                       "--warm-episodes", "2", "--dagger-rounds", "1", "--json"])
+    assert result.exit_code == 0, result.output
+    figures = json.loads((out / "warm_start.json").read_text())
+    assert figures["demonstrations"] > 10 and 0.0 <= figures["clone_match"] <= 1.0
+    assert "dagger_utilization" in figures
+    assert (out / "demonstrations.npz").stat().st_size > 1000
+    assert json.loads((out / "latest.json").read_text())["timesteps"] == 32
+    config = json.loads((out / "config.json").read_text())
+    assert config["policy"] == "cells" and config["warm_start"] == "greedy"
+    again = CliRunner().invoke(main, ["train", *TINY, "--steps", "32", "--out", str(tmp_path / "reuse"),
+                                      "--warm-start", "greedy", "--dagger-rounds", "0", "--demonstrations",
+                                      str(out / "demonstrations.npz")])
+    assert again.exit_code == 0, again.output
+    bad = CliRunner().invoke(main, ["train", *TINY, "--steps", "32", "--out", str(tmp_path / "bad"),
+                                    "--warm-start", "greedy", "--policy", "paper"])
+    assert bad.exit_code == 2 and "per-cell" in bad.output

@@ -37,7 +37,7 @@ def test_codec_rebuilds_voxels_heightmap_and_buffer(quick):
 
 
 def test_main_process_maps_equal_the_mask_on_the_real_state(quick):
-    spec = EnvSpec(quick, mask="online", record_probability=1.0)
+    spec = EnvSpec(quick, mask="online", record_probability=1.0, policy="paper")
     venv = DummyVecEnv([spec.factory(rank, 3) for rank in range(3)])
     provider = make_learned_mask(quick, seed=5)
     wrapped = MaskVecEnv(venv, provider, quick)
@@ -115,3 +115,33 @@ def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
     for a, b in zip(online.model.state_dict().values(), again.model.state_dict().values()):
         assert torch.equal(a, b)
     assert env.state is not None
+
+
+def test_cell_mask_env_narrows_allowed_to_the_mask_on_the_real_state(quick):
+    """The per-cell path: the main process's verdict on the env's channels equals the mask on the real state."""
+    from train.cell_obs import option_rows
+    from train.online_mask import CellMaskVecEnv
+
+    spec = EnvSpec(quick, mask="online", record_probability=1.0)
+    venv = DummyVecEnv([spec.factory(rank, 3) for rank in range(2)])
+    provider = make_learned_mask(quick, seed=5)
+    wrapped = CellMaskVecEnv(venv, provider, quick)
+    obs = wrapped.reset()
+    for _ in range(4):
+        for i, env in enumerate(venv.envs):
+            state, buffer = env.unwrapped.state, env.unwrapped.sequence.buffer
+            for k, (row, slot, index, box) in enumerate(option_rows(quick, buffer)):
+                assert obs["rows"][i, k] == row
+                expected = provider.feasible(state, box, quick.orientations[index])
+                np.testing.assert_array_equal(obs["allowed"][i, k] > 0.5, expected)
+        actions = []
+        for i in range(2):  # an allowed action of each env, or any when nothing is allowed
+            ks, xs, ys = np.nonzero(obs["allowed"][i])
+            row = int(obs["rows"][i, ks[0]]) if len(ks) else 0
+            cell = (int(xs[0]), int(ys[0])) if len(ks) else (0, 0)
+            actions.append([row // len(quick.orientations), row % len(quick.orientations), *cell])
+        wrapped.step_async(np.array(actions))
+        obs, _, _, infos = wrapped.step_wait()
+        for env, info, action in zip(venv.envs, infos, actions):
+            if info.get("used_cell") is not None:
+                assert tuple(info["used_cell"]) == tuple(action[2:])  # the env did not move the cell

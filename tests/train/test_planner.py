@@ -55,15 +55,38 @@ def test_bad_checkpoints_raise_checkpoint_error(run_dir, tmp_path, paper):
         PolicyPlanner.load(run_dir, scenario=paper)
     broken = tmp_path / "broken"
     shutil.copytree(latest_checkpoint(run_dir), broken)
-    (broken / "policy.zip").write_bytes(b"not a zip")
-    with pytest.raises(CheckpointError):
+    (broken / "policy.pt").write_bytes(b"not a weights file")
+    with pytest.raises(CheckpointError, match="not a weights file"):
         PolicyPlanner.load(broken)
+    legacy = tmp_path / "legacy"
+    shutil.copytree(latest_checkpoint(run_dir), legacy)
+    (legacy / "policy.pt").rename(legacy / "policy.zip")
+    with pytest.raises(CheckpointError, match="pickled"):
+        PolicyPlanner.load(legacy)
 
 
 def test_exported_planner_is_small_and_plans_the_same(run_dir, tmp_path, quick):
     from train.checkpoint import export_planner
 
     dest = export_planner(run_dir, tmp_path / "export")
-    assert not (dest / "vecnormalize.pkl").exists()
+    assert not (dest / "normalizer.json").exists() and not (dest / "policy_optimizer.pt").exists()
     planning = PlanningState(PalletState(quick), tuple(quick.box_types[:2]))
     assert PolicyPlanner.load(dest).plan(planning) == PolicyPlanner.load(run_dir).plan(planning)
+
+
+def test_paper_policy_runs_load_and_verify_needs_a_cell_policy(tmp_path, quick):
+    out = tmp_path / "paper"
+    config = RunConfig(scenario=quick.to_dict(), steps=32, mask="heuristic", envs=1, policy="paper",
+                       agent=AgentConfig(n_steps=32, batch_size=32, n_epochs=1))
+    TrainingRun.open(out, config, resume=False).train(progress=False)
+    planner = PolicyPlanner.load(out, scenario=quick)
+    assert type(planner) is PolicyPlanner and run_episode(quick, planner, seed=0, mask="heuristic").length >= 1
+    with pytest.raises(Exception, match="per-cell"):
+        PolicyPlanner.load(out, scenario=quick, verify=3)
+
+
+def test_verification_plays_a_checked_candidate(run_dir, quick):
+    planner = PolicyPlanner.load(run_dir, scenario=quick, verify=3)
+    assert planner.name == "policy+verify3"
+    episode = run_episode(quick, planner, seed=2, mask="heuristic")
+    assert episode.length >= 1

@@ -21,7 +21,19 @@ from pallet_suite.commands.options import execution_noise_option, scenario_optio
 @click.option("--selection", default="policy", show_default=True, type=click.Choice(["policy", "random"]))
 @click.option("--placement", default="policy", show_default=True, type=click.Choice(["policy", "random"]))
 @click.option("--masking", default="project", show_default=True, type=click.Choice(["project", "logits"]),
-              help="project: move the cell to the nearest feasible one (paper); logits: MaskablePPO.")
+              help="paper policy: project moves the cell to the nearest feasible one (paper); logits: MaskablePPO.")
+@click.option("--policy", default="cells", show_default=True, type=click.Choice(["cells", "paper"]),
+              help="cells: a logit per (slot, orientation, x, y), masked; paper: the factorised MultiDiscrete head.")
+@click.option("--warm-start", default="none", show_default=True, type=click.Choice(["none", "greedy"]),
+              help="greedy: clone the physics-aware greedy planner (then DAgger) before PPO; the mask still "
+                   "starts from scratch.")
+@click.option("--demonstrations", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Reuse a demonstrations.npz written by an earlier warm start.")
+@click.option("--warm-episodes", default=60, show_default=True, type=click.IntRange(1),
+              help="Greedy episodes for the warm start.")
+@click.option("--dagger-rounds", default=2, show_default=True, type=click.IntRange(0))
+@click.option("--mask-net", default="cells", show_default=True, type=click.Choice(["cells", "unet3d"]),
+              help="Online mask network: per-cell 2D CNN, or the paper's 3D U-Net.")
 @click.option("--envs", default=2, show_default=True, type=click.IntRange(1), help="Env processes.")
 @click.option("--n-steps", default=128, show_default=True, type=click.IntRange(8), help="Rollout steps per env.")
 @click.option("--record-prob", default=0.1, show_default=True, type=click.FloatRange(0, 1),
@@ -30,21 +42,26 @@ from pallet_suite.commands.options import execution_noise_option, scenario_optio
               help="Samples the mask trains on at each policy update.")
 @click.option("--label-workers", default=2, show_default=True, type=click.IntRange(1))
 @click.option("--json", "as_json", is_flag=True, help="Print the last update's metrics as JSON.")
-def train(scenario, steps, out, resume, seed, mask_name, selection, placement, masking, envs, n_steps, record_prob,
-          mask_samples, label_workers, as_json) -> None:
+def train(scenario, steps, out, resume, seed, mask_name, selection, placement, masking, policy, warm_start,
+          demonstrations, warm_episodes, dagger_rounds, mask_net, envs, n_steps, record_prob, mask_samples,
+          label_workers, as_json) -> None:
     """Train a planner; on --resume the settings come from the run folder and only --steps applies."""
     import torch
 
     from train.agent import AgentConfig
     from train.online_mask import OnlineMaskConfig
     from train.run import RunConfig, TrainingRun
+    from train.warm_start import WarmStartConfig
 
     torch.set_num_threads(1)
+    agent = (AgentConfig.fine_tuning(n_steps, envs) if policy == "cells" else
+             AgentConfig(n_steps=n_steps, batch_size=min(128, n_steps * envs)))
     config = None if resume else RunConfig(
         scenario=scenario.to_dict(), steps=steps, seed=seed, mask=mask_name, selection=selection,
-        placement=placement, masking=masking, envs=envs, record_probability=record_prob,
-        agent=AgentConfig(n_steps=n_steps, batch_size=min(128, n_steps * envs)),
-        online=OnlineMaskConfig(samples_per_update=mask_samples, label_workers=label_workers))
+        placement=placement, masking=masking, envs=envs, record_probability=record_prob, agent=agent,
+        online=OnlineMaskConfig(samples_per_update=mask_samples, label_workers=label_workers, net=mask_net),
+        policy=policy, warm_start=warm_start, demonstrations=demonstrations,
+        warm=WarmStartConfig(episodes=warm_episodes, dagger_rounds=dagger_rounds))
     run = TrainingRun.open(out, config, resume, steps)
     last = run.train(progress=not as_json)
     if as_json:

@@ -1,0 +1,33 @@
+"""Decision-time verification: drop the best few candidates in the stability oracle and keep one that holds.
+
+Shared by the greedy planner and the learned planner's `--verify K`, so both spend simulations the
+same way: each candidate, best first, is dropped `samples` times with the scenario's labelling
+noise (the planner's own seeded draws); the first that stays well inside the thresholds (half of
+each) in every sample wins; failing that the first that is stable in every sample; failing that
+the best-ranked one.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.planners.base import Placement, PlanningState
+
+
+def verify_candidates(oracle: StabilityOracle, state: PlanningState, ranked: Sequence[Placement], samples: int,
+                      rng: np.random.Generator) -> Placement:
+    """The chosen placement among `ranked` (best first, at least one)."""
+    pallet, limits = state.pallet, oracle.scenario.thresholds
+    first_stable = None
+    for placement in ranked:
+        candidate = pallet.candidate(state.buffer[placement.slot], placement.orientation, *placement.cell)
+        verdicts = [oracle.judge(pallet, candidate, rng) for _ in range(samples)]
+        if not all(v.stable for v in verdicts):
+            continue
+        if all(v.drift < limits.drift / 2 and v.tilt_deg < limits.tilt_deg / 2 and v.sink < limits.sink / 2
+               for v in verdicts):
+            return placement
+        first_stable = first_stable or placement
+    return first_stable if first_stable is not None else ranked[0]

@@ -1,0 +1,66 @@
+"""The per-cell policy as a `Planner`, optionally with decision-time verification (`verify`).
+
+Without verification the planner plays the policy's most likely allowed action: the learned
+planner as trained, no simulation at run time. With `verify=K` the K most likely allowed actions
+are physics-checked in order (`pallet_suite.planners.verify`, as greedy checks its candidates) and
+the first that holds is played; this spends K x `samples` simulations per decision at most, so it
+is reported apart from the pure learned planner.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from pallet_suite.errors import PalletError
+from pallet_suite.masks.base import MaskProvider
+from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.planners.base import Placement, Planner, PlanningState
+from pallet_suite.planners.options import give_up
+from pallet_suite.planners.verify import verify_candidates
+from pallet_suite.scenario import Scenario
+from train.cell_obs import CellObserver
+from train.cell_policy import CellPolicy
+
+
+class CellPolicyPlanner(Planner):
+    """A trained per-cell policy with its run's mask; `verify` > 0 adds the physics check of its best K."""
+
+    name = "policy"
+
+    def __init__(self, policy: CellPolicy, scenario: Scenario, mask: MaskProvider | None, verify: int = 0,
+                 samples: int = 2, seed: int = 0) -> None:
+        if verify < 0 or samples < 1:
+            raise PalletError(f"verify must be >= 0 and samples >= 1, got {verify} and {samples}")
+        self.policy, self.scenario, self.mask = policy.eval(), scenario, mask
+        self.verify, self.samples = verify, samples
+        self.observer = CellObserver(scenario, mask)
+        self.oracle = StabilityOracle(scenario)
+        if verify:
+            self.name = f"policy+verify{verify}"
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def ranked(self, state: PlanningState, count: int) -> list[Placement]:
+        """The policy's `count` most likely allowed placements, best first; empty when the mask allows none."""
+        obs = self.observer.observe(state.pallet, state.buffer)
+        allowed = int(obs["allowed"][obs["rows"] >= 0].sum())
+        if not allowed:
+            return []
+        batch = {k: torch.as_tensor(v)[None] for k, v in obs.items()}
+        with torch.no_grad():
+            logits = self.policy.logits(batch)[0]
+        top = torch.topk(logits, min(count, allowed)).indices
+        actions = self.policy.from_flat(top).numpy()
+        return [Placement(int(a[0]), self.scenario.orientations[int(a[1])], (int(a[2]), int(a[3]))) for a in actions]
+
+    def plan(self, state: PlanningState) -> Placement:
+        if not any(b is not None for b in state.buffer):
+            raise PalletError("the buffer is empty: nothing to place")
+        ranked = self.ranked(state, max(1, self.verify))
+        if not ranked:
+            return give_up(state)  # the env ends the episode as infeasible, as in training
+        if not self.verify:
+            return ranked[0]
+        return verify_candidates(self.oracle, state, ranked, self.samples, self.rng)

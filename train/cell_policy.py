@@ -1,0 +1,149 @@
+"""The per-cell policy: a logit for every (slot, orientation, x, y), one categorical over all of them.
+
+Each option row of the observation (`train.cell_obs`) goes through the same small fully
+convolutional actor: 1x1 convolutions read the option's channels at each cell, one 3x3
+convolution adds the neighbourhood, and a 1x1 head gives the cell's logit. Cells the mask does not
+allow get a logit of `MASKED` before the softmax, so their probability is zero (to float
+precision) and the log-probability of the action played is exact. A state where the mask allows
+nothing gets a uniform distribution over every action (the env then ends the episode as
+infeasible, as it does for the paper's projection).
+
+The critic has its own trunk of the same shape; its per-cell features are pooled (mean and max
+over allowed cells, then mean and max over option rows) into a value. Keeping the trunks apart
+means a warm-started actor is not disturbed by a freshly initialised value loss.
+
+Actions stay in the env's MultiDiscrete layout (slot, orientation index, x, y); the flat index is
+((slot * O + orientation) * L + x) * W + y.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import torch
+from stable_baselines3.common.policies import BasePolicy
+from torch import nn
+
+from pallet_suite.cells import CHANNELS
+
+MASKED = -1e8
+
+
+@dataclass(frozen=True)
+class CellNetConfig:
+    """Widths of the actor and critic trunks."""
+
+    hidden: int = 32
+    value_hidden: int = 64
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _trunk(hidden: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(CHANNELS, hidden, 1), nn.ReLU(), nn.Conv2d(hidden, hidden, 3, padding=1), nn.ReLU(),
+                         nn.Conv2d(hidden, hidden, 1), nn.ReLU())
+
+
+class CellActorCritic(nn.Module):
+    """Observation dict -> (flat masked logits [B, A*L*W], value [B])."""
+
+    def __init__(self, actions: int, grid: tuple[int, int], config: CellNetConfig = CellNetConfig()) -> None:
+        super().__init__()
+        self.actions, self.grid, self.config = actions, grid, config
+        self.actor = _trunk(config.hidden)
+        self.logit = nn.Conv2d(config.hidden, 1, 1)
+        self.critic = _trunk(config.hidden)
+        self.value = nn.Sequential(nn.Linear(4 * config.hidden, config.value_hidden), nn.ReLU(),
+                                   nn.Linear(config.value_hidden, 1))
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        cells, rows, allowed = obs["cells"], obs["rows"].long(), obs["allowed"] > 0.5
+        batch, k = rows.shape
+        length, width = self.grid
+        used = (rows >= 0) & allowed.flatten(2).any(dim=2)
+        sample, slot = used.nonzero(as_tuple=True)
+        x = cells[sample, slot]
+        cell_mask = allowed[sample, slot]
+        logits_r = self.logit(self.actor(x)).squeeze(1).masked_fill(~cell_mask, MASKED)
+        logits = torch.full((batch, self.actions, length, width), MASKED, dtype=cells.dtype, device=cells.device)
+        logits[sample, rows[sample, slot]] = logits_r
+        logits = logits.flatten(1)
+        nothing = ~used.any(dim=1)
+        if nothing.any():
+            logits = torch.where(nothing[:, None], torch.zeros_like(logits), logits)
+        return logits, self._value(x, cell_mask, sample, batch)
+
+    def _value(self, x: torch.Tensor, cell_mask: torch.Tensor, sample: torch.Tensor, batch: int) -> torch.Tensor:
+        hidden = self.config.hidden
+        pooled = torch.zeros(batch, 4 * hidden, dtype=x.dtype, device=x.device)
+        if len(sample):
+            h = self.critic(x)
+            weight = cell_mask[:, None].to(h.dtype)
+            mean = (h * weight).sum(dim=(2, 3)) / weight.sum(dim=(2, 3)).clamp(min=1.0)
+            peak = h.masked_fill(~cell_mask[:, None], 0.0).amax(dim=(2, 3))
+            row = torch.cat([mean, peak], dim=1)
+            counts = torch.zeros(batch, dtype=x.dtype, device=x.device).index_add_(0, sample, torch.ones_like(sample, dtype=x.dtype))
+            total = torch.zeros(batch, 2 * hidden, dtype=x.dtype, device=x.device).index_add_(0, sample, row)
+            top = torch.zeros(batch, 2 * hidden, dtype=x.dtype, device=x.device).scatter_reduce_(
+                0, sample[:, None].expand_as(row), row, "amax", include_self=False)
+            pooled = torch.cat([total / counts.clamp(min=1.0)[:, None], top], dim=1)
+        return self.value(pooled).squeeze(1)
+
+
+class CellPolicy(BasePolicy):
+    """SB3 policy over the per-cell observation; PPO trains it as it trains its own ActorCriticPolicy."""
+
+    def __init__(self, observation_space: gym.spaces.Dict, action_space: gym.spaces.MultiDiscrete, lr_schedule,
+                 net: dict | None = None, use_sde: bool = False, **kwargs) -> None:
+        super().__init__(observation_space, action_space, optimizer_class=torch.optim.Adam,
+                         optimizer_kwargs={"eps": 1e-5}, normalize_images=False)
+        nvec = [int(v) for v in action_space.nvec]
+        self.nvec = nvec
+        self.net_config = CellNetConfig(**(net or {}))
+        self.net = CellActorCritic(nvec[0] * nvec[1], (nvec[2], nvec[3]), self.net_config)
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict:
+        data = super()._get_constructor_parameters()
+        data.update(net=self.net_config.to_dict())
+        return data
+
+    # ---- actions <-> flat indices ----------------------------------------------------------------
+    def to_flat(self, actions: torch.Tensor) -> torch.Tensor:
+        n, o, length, width = self.nvec
+        a = actions.long()
+        return ((a[:, 0] * o + a[:, 1]) * length + a[:, 2]) * width + a[:, 3]
+
+    def from_flat(self, flat: torch.Tensor) -> torch.Tensor:
+        n, o, length, width = self.nvec
+        y = flat % width
+        x = (flat // width) % length
+        row = flat // (width * length)
+        return torch.stack([row // o, row % o, x, y], dim=1)
+
+    # ---- SB3 interface ---------------------------------------------------------------------------
+    def forward(self, obs, deterministic: bool = False):
+        logits, values = self.net(obs)
+        dist = torch.distributions.Categorical(logits=logits)
+        flat = torch.argmax(logits, dim=1) if deterministic else dist.sample()
+        return self.from_flat(flat), values[:, None], dist.log_prob(flat)
+
+    def evaluate_actions(self, obs, actions: torch.Tensor):
+        logits, values = self.net(obs)
+        log_probs = torch.log_softmax(logits, dim=1)
+        flat = self.to_flat(actions)
+        chosen = log_probs.gather(1, flat[:, None]).squeeze(1)
+        probs = log_probs.exp()
+        entropy = -(probs * log_probs).sum(dim=1)
+        return values[:, None], chosen, entropy
+
+    def predict_values(self, obs) -> torch.Tensor:
+        return self.net(obs)[1][:, None]
+
+    def _predict(self, observation, deterministic: bool = False) -> torch.Tensor:
+        return self.forward(observation, deterministic)[0]
+
+    def logits(self, obs) -> torch.Tensor:
+        """Flat masked logits [B, A*L*W] (what decision-time verification ranks)."""
+        return self.net(obs)[0]
