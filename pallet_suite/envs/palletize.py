@@ -17,9 +17,19 @@ stable * V_box / V_pallet. Choosing an empty slot earns `empty_slot_penalty` (th
 the presets) and, only with `end_on_empty_slot=True`, ends the episode with reason "empty_slot".
 Episodes end with "infeasible" (no feasible cell), "unstable" (the oracle's verdict) or "success"
 (every box placed), and are truncated after `max_steps` steps (default: 2 x the number of boxes).
+
+Rendering: `render_mode="rgb_array"` makes `render()` return the pile as an H x W x 3 uint8 picture
+(`render_size`, MuJoCo's offscreen render in the shared colours of `pallet_suite.render`, or a
+matplotlib drawing where no GL context can be made); `"human"` shows it in a matplotlib window after
+every reset and step, and needs a display (PalletError at construction otherwise).
+`action_masks()` gives sb3-contrib's MaskablePPO its MultiDiscrete mask: per-head marginals of the
+feasible maps (see `marginal_action_mask`), so a sampled action can still combine allowed values
+into a disallowed placement; the env then projects it onto the nearest feasible cell.
 """
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -35,9 +45,13 @@ from pallet_suite.masks.registry import make_mask
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import StabilityOracle, Verdict, commit
 from pallet_suite.planners.base import PlanningState
+from pallet_suite.render import HEIGHT, WIDTH, draw_pallet, render_mujoco
 from pallet_suite.scenario import Scenario, load_scenario
 
 CHOICES = ("policy", "random")
+RENDER_FPS = 4
+# matplotlib GUI backends tried, in order, for render_mode="human".
+GUI_BACKENDS = ("macosx", "qtagg", "gtk4agg", "gtk3agg", "tkagg", "wxagg")
 
 
 def _resolve(preset: str | None, scenario: Scenario | str | Path | None) -> Scenario:
@@ -48,17 +62,99 @@ def _resolve(preset: str | None, scenario: Scenario | str | Path | None) -> Scen
     return load_scenario(preset=preset or "paper")
 
 
+def marginal_action_mask(maps: np.ndarray) -> np.ndarray:
+    """MaskablePPO's flat MultiDiscrete mask from feasible maps bool[N, O, L, W] (empty slots all False).
+
+    The four heads are sampled independently, so each head's mask is the marginal: a slot, an
+    orientation, a row x or a column y is allowed if some feasible (slot, orientation, x, y) uses it.
+    With no feasible placement at all every action is allowed (the episode then ends infeasible).
+    """
+    n, o, length, width = maps.shape
+    if not maps.any():
+        return np.ones(n + o + length + width, dtype=bool)
+    return np.concatenate([maps.any(axis=(1, 2, 3)), maps.any(axis=(0, 2, 3)), maps.any(axis=(0, 1, 3)),
+                           maps.any(axis=(0, 1, 2))])
+
+
+def pallet_frame(state: PalletState, size: tuple[int, int]) -> np.ndarray:
+    """uint8[height, width, 3] picture of the pile: MuJoCo's offscreen render, or where no GL context
+    can be made (no EGL / OSMesa), a matplotlib drawing of the grid in the same colours."""
+    try:
+        return render_mujoco(state, width=size[0], height=size[1])
+    except Exception:  # no GL context on this machine: draw it instead
+        return _drawn_frame(state, size)
+
+
+def _drawn_frame(state: PalletState, size: tuple[int, int]) -> np.ndarray:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(size[0] / 100, size[1] / 100), dpi=100)
+    canvas = FigureCanvasAgg(figure)
+    draw_pallet(figure.add_axes((0.0, 0.0, 1.0, 0.94), projection="3d"), state, ticks=False, fontsize=8)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def gui_backend() -> str:
+    """The first matplotlib GUI backend that loads here; PalletError where there is no display."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise PalletError("render_mode='human' needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+                          "use render_mode='rgb_array' for pictures")
+    import matplotlib.pyplot as plt
+
+    for name in GUI_BACKENDS:
+        try:
+            plt.switch_backend(name)
+        except ImportError:
+            continue
+        return name
+    raise PalletError(f"render_mode='human' needs a matplotlib GUI backend ({', '.join(GUI_BACKENDS)}); "
+                      "none loads here (install tkinter or PyQt), or use render_mode='rgb_array'")
+
+
+class PalletWindow:
+    """A matplotlib window that shows the env's frames at `fps` (render_mode="human")."""
+
+    def __init__(self, fps: float) -> None:
+        self.backend, self.fps, self._image = gui_backend(), fps, None
+
+    def show(self, frame: np.ndarray) -> None:
+        import matplotlib.pyplot as plt
+
+        if self._image is None:
+            figure = plt.figure(figsize=(frame.shape[1] / 100, frame.shape[0] / 100), dpi=100)
+            axes = figure.add_axes((0.0, 0.0, 1.0, 1.0))
+            axes.set_axis_off()
+            self._image = axes.imshow(frame)
+        else:
+            self._image.set_data(frame)
+        plt.pause(1.0 / self.fps)
+
+    def close(self) -> None:
+        if self._image is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._image.figure)
+            self._image = None
+
+
 class PalletEnv(gym.Env):
     """Online palletizing with a buffer, a pluggable action mask and a physics stability check."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": RENDER_FPS}
 
     def __init__(self, preset: str | None = None, scenario: Scenario | str | Path | None = None,
                  mask: str | MaskProvider = "none", mask_checkpoint: str | Path | None = None,
                  seed: int | None = None, max_steps: int | None = None,
                  empty_slot_penalty: float | None = None, end_on_empty_slot: bool = False,
                  selection: str = "policy", placement: str = "policy",
-                 execution_noise: bool | None = None) -> None:
+                 execution_noise: bool | None = None, render_mode: str | None = None,
+                 render_size: tuple[int, int] = (WIDTH, HEIGHT)) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise PalletError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if len(render_size) != 2 or not all(isinstance(v, int) and v > 0 for v in render_size):
+            raise PalletError(f"render_size must be (width, height) in positive pixels, got {render_size!r}")
         if selection not in CHOICES or placement not in CHOICES:
             raise PalletError(f"selection and placement must be one of {CHOICES}, got {selection!r}, {placement!r}")
         self.scenario = _resolve(preset, scenario).with_execution_noise(execution_noise)
@@ -85,6 +181,8 @@ class PalletEnv(gym.Env):
         self._seed = seed
         self.state: PalletState | None = None
         self.sequence: BoxSequence | None = None
+        self.render_mode, self.render_size = render_mode, (int(render_size[0]), int(render_size[1]))
+        self._window = PalletWindow(self.metadata["render_fps"]) if render_mode == "human" else None
 
     # ---- gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
@@ -94,6 +192,8 @@ class PalletEnv(gym.Env):
         self.state = PalletState(self.scenario)
         self.sequence = BoxSequence(self.scenario.boxes, self.scenario.buffer_size, self.np_random)
         self.steps = 0
+        if self._window is not None:
+            self.render()
         return self._observation(), self._info(None)
 
     def step(self, action) -> tuple[dict, float, bool, bool, dict]:
@@ -122,6 +222,29 @@ class PalletEnv(gym.Env):
         return self._finish(reward, "success" if done else None, done, slot=slot, chosen=(x, y), used=used,
                             verdict=verdict)
 
+    def render(self) -> np.ndarray | None:
+        """The pile as uint8[height, width, 3] for "rgb_array"; shown in the window (None) for "human"."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        frame = pallet_frame(self.state, self.render_size)
+        if self._window is None:
+            return frame
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+
+    def action_masks(self) -> np.ndarray:
+        """bool[N + O + L + W]: the MultiDiscrete mask sb3-contrib's MaskablePPO asks the env for.
+
+        Per-head marginals of `placement_maps()` (MaskablePPO samples the four heads
+        independently), so it rules out slots, orientations, rows and columns with no feasible
+        placement, not every infeasible combination of them."""
+        return marginal_action_mask(self.placement_maps())
+
     # ---- helpers other code uses -------------------------------------------------------
     def placement_mask(self, slot: int, orientation_index: int) -> np.ndarray:
         """bool[L, W]: cells the mask provider allows for the box in `slot`; all False for an empty slot.
@@ -135,6 +258,12 @@ class PalletEnv(gym.Env):
         orientation = self.scenario.orientations[orientation_index]
         space = self.state.feasible_space(self.state.extent(box, orientation))
         return np.asarray(self.mask.feasible(self.state, box, orientation), dtype=bool) & space
+
+    def placement_maps(self) -> np.ndarray:
+        """bool[N, O, L, W]: `placement_mask` of every slot and orientation index."""
+        n, orientations = self.scenario.buffer_size, len(self.scenario.orientations)
+        return np.array([[self.placement_mask(slot, index) for index in range(orientations)] for slot in range(n)],
+                        dtype=bool).reshape(n, orientations, *self.scenario.grid_shape[:2])
 
     def planning_state(self) -> PlanningState:
         """The pallet and buffer as a planner sees them."""
@@ -160,6 +289,8 @@ class PalletEnv(gym.Env):
                 chosen: tuple[int, int], used: tuple[int, int] | None = None,
                 verdict: Verdict | None = None) -> tuple[dict, float, bool, bool, dict]:
         truncated = not terminated and self.steps >= self.max_steps
+        if self._window is not None:
+            self.render()
         info = self._info(end_reason)
         info.update(slot=slot, chosen_cell=chosen, used_cell=used,
                     verdict=None if verdict is None else verdict.as_dict())
