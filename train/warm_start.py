@@ -170,7 +170,7 @@ def clone(policy: CellPolicy, demos: Demonstrations, config: WarmStartConfig, se
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
-            loss_sum += float(loss) * len(index)
+            loss_sum += loss.item() * len(index)
             match += float((logits.argmax(dim=1) == targets[index]).sum())
             bar.update()
             bar.set_postfix(loss=f"{float(loss):.3f}")

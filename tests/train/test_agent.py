@@ -59,6 +59,7 @@ def test_per_cell_policy_gives_forbidden_cells_zero_probability_and_learns(quick
             allowed[int(row)] = torch.as_tensor(obs["allowed"][0, k])
     allowed = allowed.flatten() > 0.5
     assert allowed.any() and not allowed.all()
+    probs = probs.detach()
     assert float(probs[~allowed].sum()) < 1e-12 and abs(float(probs[allowed].sum()) - 1) < 1e-5
     for _ in range(20):  # sampled actions are allowed ones, and their log-probabilities exact
         action, _, log_prob = model.policy(tensors)
