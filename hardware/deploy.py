@@ -72,13 +72,16 @@ def _next_buffer(source: FrameSource, detector: TagDetector, registry: TagRegist
 
     A camera that stops delivering frames is a fault (SafetyStop naming the camera), never the
     end of the infeed. With `presented` (the simulated infeed has put boxes out) a frame without
-    any tag is a fault too; a live infeed skips empty frames until a box arrives.
+    any tag is a fault too; a live infeed skips empty frames until a box arrives, and a camera that
+    runs dry after them says how many it skipped (a camera that never sees a tag is not an empty infeed).
     """
+    skipped = 0
     while True:
         try:
             frame = source.read()
         except CameraError as exc:
-            raise SafetyStop("camera", f"no frame: {exc}") from None
+            unseen = f" (after {skipped} frames without any known tag)" if skipped else ""
+            raise SafetyStop("camera", f"no frame: {exc}{unseen}") from None
         except Exception as exc:  # a driver failure of any kind is a camera fault
             raise SafetyStop("camera", f"{type(exc).__name__}: {exc}") from None
         seen = read_buffer(detector.detect(frame), registry, calibration, metres_per_unit)
@@ -86,6 +89,7 @@ def _next_buffer(source: FrameSource, detector: TagDetector, registry: TagRegist
             return seen
         if presented:
             raise SafetyStop("camera", "the frame shows no tag although boxes are on the buffer")
+        skipped += 1
 
 
 def _as_stop(exc: BaseException) -> SafetyStop:

@@ -34,7 +34,7 @@ class Box:
         if len(self.size) != 3:
             raise PalletError(f"box size must have 3 entries, got {list(self.size)}")
         values = [*self.size, self.density, self.rigidity]
-        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
             raise PalletError(f"box values must be finite numbers, got size={list(self.size)} "
                               f"density={self.density} rigidity={self.rigidity}")
         if min(self.size) <= 0 or self.density <= 0 or self.rigidity <= 0:

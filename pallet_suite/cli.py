@@ -1,13 +1,17 @@
 """The `pallet` command: a click group whose subcommands load lazily (robosuite and torch are slow to import).
 
 Every PalletError (bad file, unknown preset, box too large, cell off the pallet, NaN, missing
-checkpoint) becomes one line on stderr and exit code 2, never a traceback.
+checkpoint) and every usage error becomes one line on stderr and exit code 2, never a traceback.
+Anything else is a bug: one line naming it as an internal error and exit code 1, with the
+traceback only when PALLET_DEBUG=1.
 """
 from __future__ import annotations
 
 import importlib
 import logging
+import os
 import sys
+import traceback
 
 import click
 
@@ -27,6 +31,13 @@ COMMANDS: dict[str, str] = {
     "plot": "train.commands.plot:plot",
     "mask-train": "train.commands.mask_train:mask_train",
 }
+DEBUG_VARIABLE = "PALLET_DEBUG"
+INPUT_ERROR, INTERNAL_ERROR = 2, 1
+
+
+def _one_line(text: str) -> str:
+    """`text` folded onto one line (messages quoting files or library errors may hold newlines)."""
+    return " ".join(text.split())
 
 
 class LazyGroup(click.Group):
@@ -45,8 +56,20 @@ class LazyGroup(click.Group):
         try:
             return super().invoke(ctx)
         except PalletError as exc:
-            click.echo(f"error: {exc}", err=True)
-            ctx.exit(2)
+            click.echo(f"error: {_one_line(str(exc))}", err=True)
+            ctx.exit(INPUT_ERROR)
+        except click.UsageError as exc:
+            hint = f" (see {exc.ctx.command_path} --help)" if exc.ctx is not None else ""
+            click.echo(f"error: {_one_line(exc.format_message())}{hint}", err=True)
+            ctx.exit(exc.exit_code)
+        except (click.exceptions.Exit, click.ClickException, click.Abort, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # noqa: BLE001 - the last resort: a bug, not bad input
+            if os.environ.get(DEBUG_VARIABLE) == "1":
+                traceback.print_exc()
+            click.echo(f"internal error: {type(exc).__name__}: {_one_line(str(exc))} (a bug in pallet_suite; "
+                       f"{DEBUG_VARIABLE}=1 shows the traceback)", err=True)
+            ctx.exit(INTERNAL_ERROR)
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -33,18 +33,24 @@ def load_plan(path: str | Path) -> tuple[Scenario, list[PlanStep]]:
         raise PlanError(f"plan file not found: {file}")
     try:
         data = json.loads(file.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
+        raise PlanError(f"{file}: not UTF-8 text (byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
         raise PlanError(f"{file}: not valid JSON ({exc})") from None
     return parse_plan(data, base_dir=file.parent)
 
 
 def parse_plan(data: Any, base_dir: Path = Path(".")) -> tuple[Scenario, list[PlanStep]]:
+    """Validate a plan mapping (as read from JSON); a `scenario` path is relative to `base_dir`."""
     if not isinstance(data, dict):
         raise PlanError("a plan must be a JSON object with 'preset' (or 'scenario') and 'placements'")
+    for key in ("scenario", "preset"):
+        if key in data and (not isinstance(data[key], str) or not data[key]):
+            raise PlanError(f"'{key}' must be a non-empty string, got {data[key]!r}")
     if "scenario" in data:
         scenario = load_scenario(path=base_dir / data["scenario"])
     else:
-        scenario = load_scenario(preset=str(data.get("preset", "paper")))
+        scenario = load_scenario(preset=data.get("preset", "paper"))
     raw = data.get("placements")
     if not isinstance(raw, list):
         raise PlanError("'placements' must be a list")
@@ -52,6 +58,7 @@ def parse_plan(data: Any, base_dir: Path = Path(".")) -> tuple[Scenario, list[Pl
 
 
 def parse_step(entry: Any, index: int, scenario: Scenario) -> PlanStep:
+    """Validate placement `index` of a plan against `scenario`."""
     where = f"placements[{index}]"
     if not isinstance(entry, dict):
         raise PlanError(f"{where} must be an object with 'box', 'cell' and 'orientation'")
@@ -66,19 +73,27 @@ def parse_step(entry: Any, index: int, scenario: Scenario) -> PlanStep:
     orientation = entry.get("orientation", 0)
     if isinstance(orientation, bool) or not isinstance(orientation, int):
         raise PlanError(f"{where}.orientation must be an integer, got {orientation!r}")
+    check_box(box, orientation, scenario, where)
+    return PlanStep(box, (cell[0], cell[1]), orientation)
+
+
+def check_box(box: Box, orientation: int, scenario: Scenario, where: str) -> None:
+    """PlanError (prefixed with `where`) unless `box` may go on the pallet of `scenario` in `orientation`:
+    an allowed orientation, no larger than the pallet, its size a multiple of the grid resolution."""
     if orientation not in scenario.orientations:
-        raise PlanError(f"{where}.orientation {orientation} is not allowed in scenario '{scenario.name}' "
+        raise PlanError(f"{where}: orientation {orientation} is not allowed in scenario '{scenario.name}' "
                         f"(allowed: {list(scenario.orientations)})")
     size = box.oriented_size(orientation)
     limits = (*scenario.pallet_size, scenario.max_height)
     if any(s > lim + 1e-9 for s, lim in zip(size, limits)):
-        raise PlanError(f"{where}.box size {list(box.size)} in orientation {orientation} is larger than the pallet "
+        raise PlanError(f"{where}: box size {list(box.size)} in orientation {orientation} is larger than the pallet "
                         f"{list(limits)}")
     if any(not math.isclose(s / scenario.resolution, round(s / scenario.resolution)) for s in box.size):
-        raise PlanError(f"{where}.box size {list(box.size)} is not a multiple of the grid resolution {scenario.resolution}")
-    return PlanStep(box, (cell[0], cell[1]), orientation)
+        raise PlanError(f"{where}: box size {list(box.size)} is not a multiple of the grid resolution "
+                        f"{scenario.resolution}")
 
 
 def plan_to_dict(scenario: Scenario, steps: list[PlanStep]) -> dict:
+    """The plan file's JSON mapping of `steps` on `scenario` (a preset, by name)."""
     return {"preset": scenario.name, "placements": [
         {"box": s.box.to_dict(), "cell": list(s.cell), "orientation": s.orientation} for s in steps]}

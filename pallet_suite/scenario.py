@@ -13,6 +13,11 @@ from pallet_suite.yaml_files import read_yaml
 
 SCENARIO_DIR = asset("scenarios")
 UNITS_TO_METRES = {"inch": 0.0254, "m": 1.0, "cm": 0.01, "mm": 0.001}
+# Bounds on a scenario's size: every episode allocates voxel grids and label maps of the grid, and
+# a box list and buffer of the catalog. Far above the presets (12,500 cells, 125 boxes, buffer 10).
+MAX_GRID_CELLS = 1_000_000
+MAX_BOXES = 10_000
+MAX_BUFFER = 100
 
 
 @dataclass(frozen=True)
@@ -143,6 +148,8 @@ def load_scenario(preset: str | None = None, path: str | Path | None = None) -> 
     if (preset is None) == (path is None):
         raise ScenarioError("give exactly one of a preset name or a scenario file")
     if preset is not None:
+        if not isinstance(preset, str) or not preset or Path(preset).name != preset or preset.startswith("."):
+            raise ScenarioError(f"a preset is a bundled scenario's name ({', '.join(preset_names())}), got {preset!r}")
         file = SCENARIO_DIR / f"{preset}.yaml"
         if not file.is_file():
             raise ScenarioError(f"unknown preset '{preset}' (known: {', '.join(preset_names())})")
@@ -190,9 +197,11 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
     """Validate a scenario mapping (as read from YAML) and build a Scenario."""
     if not isinstance(data, dict):
         raise ScenarioError("a scenario must be a mapping at the top level")
-    name = str(_get(data, "name", ""))
+    name = _get(data, "name", "")
+    if not isinstance(name, str):
+        raise ScenarioError(f"field 'name' must be a string, got {name!r}")
     unit = _get(data, "unit", "", "inch")
-    if unit not in UNITS_TO_METRES:
+    if not isinstance(unit, str) or unit not in UNITS_TO_METRES:
         raise ScenarioError(f"field 'unit' must be one of {sorted(UNITS_TO_METRES)}, got {unit!r}")
     pallet = _get(data, "pallet", "")
     length = _number(_get(pallet, "length", "pallet"), "pallet.length")
@@ -201,10 +210,14 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
     resolution = _number(_get(pallet, "resolution", "pallet", 1.0), "pallet.resolution")
     for value, field_name in ((length, "pallet.length"), (width, "pallet.width"), (max_height, "pallet.max_height")):
         _on_grid(value, resolution, field_name)
+    cells = math.prod(round(value / resolution) for value in (length, width, max_height))
+    if cells > MAX_GRID_CELLS:
+        raise ScenarioError(f"the pallet grid would have {cells:,} cells (length x width x max_height / resolution^3), "
+                            f"above the limit of {MAX_GRID_CELLS:,}")
 
     buffer_size = _get(data, "buffer_size", "")
-    if isinstance(buffer_size, bool) or not isinstance(buffer_size, int) or buffer_size < 1:
-        raise ScenarioError(f"field 'buffer_size' must be a positive integer, got {buffer_size!r}")
+    if isinstance(buffer_size, bool) or not isinstance(buffer_size, int) or not 1 <= buffer_size <= MAX_BUFFER:
+        raise ScenarioError(f"field 'buffer_size' must be an integer from 1 to {MAX_BUFFER}, got {buffer_size!r}")
 
     orientations = _get(data, "orientations", "", "all")
     if orientations == "all":
@@ -212,7 +225,7 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
     elif orientations == "z_only":
         orientations = Z_ONLY_ORIENTATIONS
     elif isinstance(orientations, list) and orientations and all(
-            isinstance(o, int) and 0 <= o < len(ORIENTATIONS) for o in orientations):
+            isinstance(o, int) and not isinstance(o, bool) and 0 <= o < len(ORIENTATIONS) for o in orientations):
         orientations = tuple(sorted(set(orientations)))
     else:
         raise ScenarioError(f"field 'orientations' must be 'all', 'z_only' or a list of indices 0..5, "
@@ -221,7 +234,7 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
     raw_boxes = _get(data, "boxes", "")
     if not isinstance(raw_boxes, list) or not raw_boxes:
         raise ScenarioError("field 'boxes' must be a non-empty list")
-    catalog = []
+    catalog, total = [], 0
     for i, entry in enumerate(raw_boxes):
         where = f"boxes[{i}]"
         size = _get(entry, "size", where)
@@ -235,6 +248,10 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         count = _get(entry, "count", where, 1)
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise ScenarioError(f"field '{where}.count' must be a positive integer, got {count!r}")
+        total += count
+        if total > MAX_BOXES:
+            raise ScenarioError(f"field '{where}.count': the scenario would hold {total:,} boxes, above the limit "
+                                f"of {MAX_BOXES:,}")
         try:
             box = Box(size, density, rigidity)
         except PalletError as exc:

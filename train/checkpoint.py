@@ -77,7 +77,12 @@ def latest_checkpoint(path: str | Path) -> Path:
     """The checkpoint folder a run folder points at, or `path` itself if it is a checkpoint folder."""
     path = Path(path)
     if (path / LATEST_FILE).is_file():
-        folder = path / read_json(path / LATEST_FILE).get("checkpoint", "")
+        entry = read_json(path / LATEST_FILE)
+        name = entry.get("checkpoint") if isinstance(entry, dict) else None
+        if not isinstance(name, str) or not name.startswith("ckpt-") or Path(name).name != name:
+            raise CheckpointError(f"{path / LATEST_FILE}: must be {{\"checkpoint\": \"ckpt-...\"}} naming a "
+                                  f"folder beside it, got {entry!r}")
+        folder = path / name
         if not (folder / POLICY_FILE).is_file():
             raise CheckpointError(f"{path}: latest.json points at a missing checkpoint {folder.name}")
         return folder

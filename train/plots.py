@@ -8,6 +8,7 @@ every panel; in the end-reason panel the line style tells the reason.
 """
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 from typing import Sequence
@@ -26,24 +27,49 @@ PANELS = (
 FIGSIZE = (10.0, 7.5)  # inches at 100 dpi: 1000 x 750 px
 
 
-def _series(rows: list[dict], key: str) -> tuple[list[float], list[float]]:
+def _series(rows: list[dict[str, float]], key: str) -> tuple[list[float], list[float]]:
+    """(timesteps, values) of column `key`, skipping rows where it is empty or not finite."""
     xs, ys = [], []
     for row in rows:
-        value = row.get(key, "")
-        if value not in ("", None) and math.isfinite(float(value)):
-            xs.append(float(row["timesteps"]))
-            ys.append(float(value))
+        value = row.get(key)
+        if value is not None and math.isfinite(value):
+            xs.append(row["timesteps"])
+            ys.append(value)
     return xs, ys
 
 
-def _load(run_dirs: Sequence[str | Path], labels: Sequence[str] | None) -> list[tuple[str, list[dict]]]:
+def _numbers(path: Path, rows: list[dict]) -> list[dict[str, float]]:
+    """The plotted columns of `rows` as floats (empty cells left out); PalletError naming a cell that is not a number."""
+    keys = ["timesteps"] + [key for _, _, series in PANELS for key, _, _ in series]
+    parsed = []
+    for line, row in enumerate(rows, start=2):
+        if row.get("timesteps") in ("", None):
+            raise PalletError(f"{path}: line {line} has no timesteps")
+        numbers = {}
+        for key in keys:
+            if row.get(key) not in ("", None):
+                try:
+                    numbers[key] = float(row[key])
+                except ValueError:
+                    raise PalletError(f"{path}: line {line}, column {key}: {row[key]!r} is not a number") from None
+        parsed.append(numbers)
+    return parsed
+
+
+def _load(run_dirs: Sequence[str | Path], labels: Sequence[str] | None) -> list[tuple[str, list[dict[str, float]]]]:
     runs = []
     for i, folder in enumerate(run_dirs):
         folder = Path(folder)
-        rows = read_csv(folder / "updates.csv")
+        log = folder / "updates.csv"
+        try:
+            rows = read_csv(log)
+        except UnicodeDecodeError as exc:
+            raise PalletError(f"{log}: not UTF-8 text (byte {exc.start})") from None
+        except csv.Error as exc:
+            raise PalletError(f"{log}: not a CSV file ({exc})") from None
         if not (folder / CONFIG_FILE).is_file() or not rows:
             raise PalletError(f"{folder}: not a training run with logged updates (updates.csv)")
-        runs.append((labels[i] if labels else folder.name, rows))
+        runs.append((labels[i] if labels else folder.name, _numbers(log, rows)))
     return runs
 
 

@@ -7,6 +7,7 @@ each comparison isolates one placement: carried and released by the arm versus t
 from __future__ import annotations
 
 import json
+import shutil
 import statistics
 import tempfile
 import time
@@ -130,6 +131,30 @@ def _pose_error(achieved: np.ndarray, planned: np.ndarray, unit: float) -> dict:
     return {"xy": xy, "z": dz, "yaw_deg": yaw}
 
 
+def _gather_demo(raw_dir: str, record: Path, info: str) -> tuple[str | None, str | None]:
+    """(path of demo.hdf5, None), or (None, why) when robosuite kept no episode; the raw recording is removed.
+
+    robosuite's gatherer keeps only successful episodes (every box on the pallet); a file without
+    demos would replay nothing, so it is not left behind.
+    """
+    import h5py
+    from robosuite.scripts.collect_human_demonstrations import gather_demonstrations_as_hdf5
+
+    try:
+        record.mkdir(parents=True, exist_ok=True)
+        gather_demonstrations_as_hdf5(raw_dir, str(record), info)
+    finally:
+        shutil.rmtree(raw_dir, ignore_errors=True)
+    path = record / "demo.hdf5"
+    with h5py.File(path, "r") as f:
+        demos = len(f["data"].keys()) if "data" in f else 0
+    if demos:
+        return str(path), None
+    path.unlink()
+    return None, ("robosuite saved no demo: it keeps only episodes that end with every box on the pallet, "
+                  "and none did")
+
+
 def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1, seed: int = 0,
                          robot: str = "UR5e", video: str | None = None, record: str | None = None,
                          progress: bool = True, controller: str | dict | None = None,
@@ -202,14 +227,10 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
         episode_ends.append({"episode": episode, "end_reason": end, "placed": len(env.pallet.placed),
                              "utilization": env.pallet.utilization})
     bar.close()
-    demo_path = None
+    demo_path = demo_error = None
     if record is not None:
-        from robosuite.scripts.collect_human_demonstrations import gather_demonstrations_as_hdf5
-
         stepper.close()
-        Path(record).mkdir(parents=True, exist_ok=True)
-        gather_demonstrations_as_hdf5(raw_dir, record, env_info(scenario, robot, seed, controller))
-        demo_path = str(Path(record) / "demo.hdf5")
+        demo_path, demo_error = _gather_demo(raw_dir, Path(record), env_info(scenario, robot, seed, controller))
     if recorder is not None:
         recorder.close()
     judged = [p for p in placements if p["arm_verdict"] is not None]
@@ -223,7 +244,7 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
         "pose_error_xy_max": max(errors) if errors else None,
         "success_rate": sum(e["end_reason"] == "success" for e in episode_ends) / episodes,
         "mean_utilization": float(np.mean([e["utilization"] for e in episode_ends])),
-        "demo": demo_path, "video": video,
+        "demo": demo_path, "demo_error": demo_error, "video": video,
         "video_settings": None if video is None else {**video_settings.__dict__, "every_steps": recorder.every},
     }
     return {"summary": summary, "episodes": episode_ends, "placements": placements}

@@ -18,6 +18,35 @@ from pallet_suite.arm.quiet import import_robosuite
 from pallet_suite.errors import PalletError
 
 
+def _check_demo_file(path: Path, f) -> tuple[dict, list[str]]:
+    """(env_info, demo names in order) of an open demo file; PalletError naming what robosuite's layout lacks."""
+    import h5py
+
+    data = f.get("data")
+    if not isinstance(data, h5py.Group) or "env" not in data.attrs:
+        raise PalletError(f"{path}: not a robosuite demo file (no data group with an env attribute)")
+    if "env_info" not in data.attrs:
+        raise PalletError(f"{path}: data has no env_info attribute (the JSON that rebuilds the env)")
+    try:
+        info = json.loads(data.attrs["env_info"])
+    except (TypeError, ValueError) as exc:
+        raise PalletError(f"{path}: env_info is not JSON ({exc})") from None
+    if not isinstance(info, dict):
+        raise PalletError(f"{path}: env_info must be a JSON object, got {type(info).__name__}")
+    names = [k for k in data.keys() if k.startswith("demo_") and k[5:].isdigit()]
+    if not names:
+        raise PalletError(f"{path}: holds no demos (robosuite saves only episodes that end with every box placed)")
+    for name in names:
+        group = data[name]
+        missing = [k for k in ("states", "actions") if not isinstance(group.get(k), h5py.Dataset)]
+        missing += ["model_file"] if "model_file" not in group.attrs else []
+        if missing:
+            raise PalletError(f"{path}: {name} has no {' or '.join(missing)}")
+        if len(group["states"]) == 0:
+            raise PalletError(f"{path}: {name} has no recorded states")
+    return info, sorted(names, key=lambda k: int(k[5:]))
+
+
 def replay_demo(path: str | Path, mode: str = "actions", video: str | None = None,
                 video_settings: VideoSettings = VideoSettings(), progress: bool = False,
                 verbose: bool = False) -> dict:
@@ -34,20 +63,16 @@ def replay_demo(path: str | Path, mode: str = "actions", video: str | None = Non
     import h5py
     from tqdm import tqdm
 
-    robosuite = import_robosuite(verbose)
-
     try:
         handle = h5py.File(path, "r")
     except OSError as exc:
         raise PalletError(f"{path}: not an hdf5 file ({exc})") from None
     with handle as f:
-        if "data" not in f or "env" not in f["data"].attrs:
-            raise PalletError(f"{path}: not a robosuite demo file (no data group with an env attribute)")
-        info = json.loads(f["data"].attrs["env_info"])
+        info, names = _check_demo_file(path, f)
+        robosuite = import_robosuite(verbose)
         env = robosuite.make(f["data"].attrs["env"], **info, has_offscreen_renderer=video is not None,
                              use_camera_obs=False)
         recorder = VideoRecorder(env, video, video_settings) if video is not None else None
-        names = sorted(f["data"].keys(), key=lambda k: int(k.split("_")[-1]))
         bar = tqdm(total=sum(len(f["data"][n]["actions"]) for n in names), desc="replay", unit="step",
                    disable=not progress, leave=False)
         demos = []

@@ -21,12 +21,15 @@ BENCHES: dict[str, str] = {
 @click.command()
 @click.argument("name", type=click.Choice(sorted(BENCHES)))
 @click.option("--repeats", default=None, type=click.IntRange(1), help="Repetitions per figure (bench default if unset).")
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0))
 @click.option("--json", "as_json", is_flag=True, help="Print {bench, metrics, config} as JSON.")
 def bench(name: str, repeats: int | None, seed: int, as_json: bool) -> None:
     """Run benchmark NAME and report its metrics (medians; one core unless the config says otherwise)."""
+    from pallet_suite.commands.streams import stdout_to_stderr
+
     module, function = BENCHES[name].split(":")
-    metrics, config = getattr(importlib.import_module(module), function)(repeats=repeats, seed=seed)
+    with stdout_to_stderr(as_json):  # robosuite and MuJoCo print: --json keeps stdout for the report
+        metrics, config = getattr(importlib.import_module(module), function)(repeats=repeats, seed=seed)
     if as_json:
         click.echo(json.dumps({"bench": name, "metrics": metrics, "config": config}, indent=2))
         return

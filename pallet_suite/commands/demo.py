@@ -41,7 +41,7 @@ def bundled_checkpoint(preset: str) -> Path:
 @verify_option(default=0)
 @click.option("--checkpoint", type=click.Path(), default=None, help="Planner folder (default: the bundled one).")
 @click.option("--episodes", default=3, show_default=True, type=click.IntRange(1))
-@click.option("--seed", default=0, show_default=True, type=int, help="Episode i uses seed + i.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0), help="Episode i uses seed + i.")
 @click.option("--out", default="demo_pallet.png", show_default=True, type=click.Path(dir_okay=False),
               help="Picture of the learned planner's best final pallet (.png).")
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
@@ -49,18 +49,19 @@ def demo(scenario, verify, checkpoint, episodes, seed, out, as_json) -> None:
     """Run the bundled learned planner and greedy on the same seeds, print both, draw the learned pallet."""
     from tqdm import tqdm
 
+    from pallet_suite.commands.inputs import reading
+    from pallet_suite.commands.paths import output_file
     from pallet_suite.envs.palletize import PalletEnv
-    from pallet_suite.errors import PalletError
     from pallet_suite.evaluation import summarize
     from pallet_suite.planners.greedy import GreedyPlanner
     from pallet_suite.planners.rollout import run_episode
     from pallet_suite.render import render_pallet
     from train.planner import PolicyPlanner
 
-    if Path(out).suffix.lower() != ".png":
-        raise PalletError(f"--out must name a .png file, got {out}")
+    output_file(out, "--out", (".png",))
     folder = Path(checkpoint) if checkpoint else bundled_checkpoint(scenario.name)
-    planner = PolicyPlanner.load(folder, scenario=scenario, seed=seed, verify=verify)
+    with reading(folder, "planner checkpoint"):
+        planner = PolicyPlanner.load(folder, scenario=scenario, seed=seed, verify=verify)
     learned_env = PalletEnv(scenario=scenario, mask=planner.mask)
     greedy, greedy_env = GreedyPlanner(scenario, seed=seed), PalletEnv(scenario=scenario, mask="heuristic")
     learned, baseline, best = [], [], None

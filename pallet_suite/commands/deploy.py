@@ -2,7 +2,8 @@
 
 On the cell every input (calibration, tag registry, camera, CAN bus, log file, rehearsed fault) is
 checked before the confirmation prompt, so a bad one is one line and exit 2 with nothing moved.
-A run that does not complete exits non-zero after its report: 3 after a safe stop, 1 when refused.
+A run that does not complete exits non-zero after its report: 3 after a safe stop, 1 when refused,
+1 when `--record` was asked for and robosuite saved no demo.
 """
 from __future__ import annotations
 
@@ -12,8 +13,21 @@ import click
 
 from pallet_suite.commands.options import (execution_noise_option, planner_options, resolve_planner, scenario_options,
                                            verify_option)
+from pallet_suite.commands.paths import output_file, output_folder
+from pallet_suite.commands.streams import stdout_to_stderr
 
 EXIT_CODES = {"safe_stop": 3, "refused": 1}
+NO_DEMO_EXIT = 1
+
+
+def check_robot(robot: str, verbose: bool) -> None:
+    """PalletError unless robosuite knows a robot named `robot` (robosuite itself fails with a KeyError)."""
+    from pallet_suite.arm.quiet import import_robosuite
+    from pallet_suite.errors import PalletError
+
+    known = import_robosuite(verbose).ALL_ROBOTS
+    if robot not in known:
+        raise PalletError(f"unknown robosuite robot {robot!r} (known: {', '.join(sorted(known))})")
 
 
 @click.command()
@@ -23,7 +37,7 @@ EXIT_CODES = {"safe_stop": 3, "refused": 1}
 @planner_options
 @verify_option(default=6)
 @click.option("--episodes", default=1, show_default=True, type=click.IntRange(1))
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0))
 @click.option("--robot", default="UR5e", show_default=True, help="robosuite robot (UR5e or Panda).")
 @click.option("--video", type=click.Path(dir_okay=False), default=None, help="robosuite: write an mp4.")
 @click.option("--record", type=click.Path(file_okay=False), default=None,
@@ -65,33 +79,38 @@ def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, 
            no_pile_check, picture, yes, as_json) -> None:
     """Check plans with a robot: in robosuite (arm physics) or on the cell over CAN."""
     verify = verify if checkpoint else 0  # --verify concerns trained planners; greedy checks by design
-    if target == "robosuite":
-        from pallet_suite.arm.deploy import VideoSettings, run_robosuite_deploy
+    with stdout_to_stderr(as_json):  # robosuite and MuJoCo print: --json keeps stdout for the report
+        if target == "robosuite":
+            from pallet_suite.arm.deploy import VideoSettings, run_robosuite_deploy
 
-        settings = VideoSettings(video_camera, video_size[0], video_size[1], fps)
-        planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
-        report = run_robosuite_deploy(scenario, planner, episodes=episodes, seed=seed, robot=robot,
-                                      video=video, record=record, progress=not as_json, controller=controller,
-                                      video_settings=settings, verbose=verbose)
-    else:
-        from hardware.can.bus import resolve_bus
-        from hardware.deploy import check_inputs, run_hardware_deploy
-        from hardware.motion.calibration import load_calibration
-        from hardware.sim.faults import FaultPlan
-        from hardware.tags.registry import load_registry
+            output_file(video, "--video", (".mp4",))
+            output_folder(record, "--record")
+            settings = VideoSettings(video_camera, video_size[0], video_size[1], fps)
+            check_robot(robot, verbose)
+            planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
+            report = run_robosuite_deploy(scenario, planner, episodes=episodes, seed=seed, robot=robot,
+                                          video=video, record=record, progress=not as_json, controller=controller,
+                                          video_settings=settings, verbose=verbose)
+        else:
+            from hardware.can.bus import resolve_bus
+            from hardware.deploy import check_inputs, run_hardware_deploy
+            from hardware.motion.calibration import load_calibration
+            from hardware.sim.faults import FaultPlan
+            from hardware.tags.registry import load_registry
 
-        calibration = load_calibration(calibration_file)
-        registry = load_registry(tags_file)
-        fault = FaultPlan.parse(inject_fault) if inject_fault else None
-        check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault)
-        bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
-        planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
-        if not dry_run and not yes:
-            click.confirm(f"Move the real arm on {bus} ({bus.bitrate} bit/s, from the {bus.source})?", abort=True)
-        report = run_hardware_deploy(scenario, planner, camera=camera, dry_run=dry_run, can_log=can_log, seed=seed,
-                                     progress=not as_json, calibration=calibration, registry=registry,
-                                     can_interface=bus.interface, can_channel=bus.channel, bitrate=bus.bitrate,
-                                     fault=fault, picture=picture, judge=not no_pile_check)
+            output_file(picture, "--picture", (".png",))
+            calibration = load_calibration(calibration_file)
+            registry = load_registry(tags_file)
+            fault = FaultPlan.parse(inject_fault) if inject_fault else None
+            check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault)
+            bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
+            planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
+            if not dry_run and not yes:
+                click.confirm(f"Move the real arm on {bus} ({bus.bitrate} bit/s, from the {bus.source})?", abort=True)
+            report = run_hardware_deploy(scenario, planner, camera=camera, dry_run=dry_run, can_log=can_log,
+                                         seed=seed, progress=not as_json, calibration=calibration, registry=registry,
+                                         can_interface=bus.interface, can_channel=bus.channel, bitrate=bus.bitrate,
+                                         fault=fault, picture=picture, judge=not no_pile_check)
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
@@ -101,3 +120,6 @@ def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, 
     if status in EXIT_CODES:
         click.echo(f"error: {status}: {report['summary'].get('stop_reason')}", err=True)
         ctx.exit(EXIT_CODES[status])
+    if report["summary"].get("demo_error"):
+        click.echo(f"error: --record {record}: {report['summary']['demo_error']}", err=True)
+        ctx.exit(NO_DEMO_EXIT)

@@ -15,7 +15,7 @@ from pallet_suite.commands.options import (execution_noise_option, planner_optio
 @execution_noise_option
 @verify_option(default=0)
 @click.option("--episodes", default=100, show_default=True, type=click.IntRange(1))
-@click.option("--seed", default=0, show_default=True, type=int, help="Episode i uses seed + i.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0), help="Episode i uses seed + i.")
 @click.option("--mask", "mask_name", default=None,
               help="Env mask provider: none, heuristic, physics, learned (default: the checkpoint's own "
                    "mask, else heuristic).")
@@ -25,10 +25,15 @@ from pallet_suite.commands.options import (execution_noise_option, planner_optio
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
 def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_name, workers, render, as_json) -> None:
     """Run K seeded episodes and report Table II: utilisation, end reasons, length, reward (95 % intervals)."""
+    from pallet_suite.commands.paths import output_file
     from pallet_suite.errors import PalletError
     from pallet_suite.evaluation import evaluate as run_evaluation
     from pallet_suite.masks.registry import make_mask
 
+    if not planner_name and not checkpoint:
+        raise PalletError("give the planner to evaluate: --planner NAME (random, dbl, heightmap-min, greedy, ...) "
+                          "or --checkpoint DIR")
+    output_file(render, "--render", (".gif", ".png"))
     if verify and not checkpoint:
         raise PalletError("--verify applies to a trained planner (--checkpoint); greedy verifies by design")
     planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)

@@ -10,7 +10,7 @@ import click
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(1), help="Parallel labelling workers.")
 @click.option("--label-backend", type=click.Choice(["pool", "ray"]), default="pool", show_default=True,
               help="Process pool on this machine, or Ray (extra [ray]).")
-@click.option("--seed", default=None, type=int,
+@click.option("--seed", default=None, type=click.IntRange(0),
               help="Relabel with noise seeds drawn from this seed (default: the seeds recorded with the states).")
 @click.option("--draws", default=1, show_default=True, type=click.IntRange(1), help="Noise draws per simulated cell.")
 @click.option("--rule", type=click.Choice(["all", "majority"]), default="all", show_default=True,
@@ -28,17 +28,21 @@ def label(source: str, out: str, workers: int, label_backend: str, seed: int | N
     import numpy as np
     from tqdm import tqdm
 
+    from pallet_suite.commands.inputs import reading
     from pallet_suite.labelling.dataset import ShardWriter, read_records
     from pallet_suite.labelling.farm import LabelFarm
     from pallet_suite.labelling.labeller import LabelConfig
 
-    scenario, records = read_records(source)
+    with reading(source, "label shard"):
+        scenario, records = read_records(source)
     if seed is not None:
         seeds = np.random.default_rng(seed).integers(2 ** 31, size=len(records))
         records = [dataclasses.replace(r, query=dataclasses.replace(r.query, seed=int(s)))
                    for r, s in zip(records, seeds)]
     by_index = {r.index: r for r in records}
-    with ShardWriter(out, scenario, shard_size) as writer:
+    with reading(out, "label shard folder"):
+        writer = ShardWriter(out, scenario, shard_size)
+    with writer:
         todo = [r for r in records if r.index not in writer.done]
         skipped = len(records) - len(todo)
         sims = 0

@@ -17,7 +17,10 @@ def parse_box(text: str):
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise PalletError(f"--box is not valid JSON ({exc})") from None
-    return Box.from_dict(data)
+    try:
+        return Box.from_dict(data)
+    except PalletError as exc:
+        raise PalletError(f"--box: {exc}") from None
 
 
 @click.command()
@@ -27,7 +30,7 @@ def parse_box(text: str):
 @click.option("--orientation", default=0, show_default=True, type=int, help="Orientation index 0..5.")
 @click.option("--method", type=click.Choice(METHODS), default="physics", show_default=True)
 @click.option("--checkpoint", type=click.Path(), default=None, help="Mask-model checkpoint (method learned).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Noise seed of the physics labels.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0), help="Noise seed of the physics labels.")
 @click.option("--json", "as_json", is_flag=True, help='Print {"shape": [L, W], "feasible": [[x, y], ...]}.')
 @click.option("--render", type=click.Path(dir_okay=False), default=None, help="Write a PNG of the map.")
 def mask(plan: str, box_json: str, orientation: int, method: str, checkpoint: str | None, seed: int,
@@ -35,21 +38,25 @@ def mask(plan: str, box_json: str, orientation: int, method: str, checkpoint: st
     """Which cells BOX may go to, in ORIENTATION, on the pile that PLAN builds."""
     import numpy as np
 
-    from pallet_suite.errors import PlanError
+    from pallet_suite.commands.inputs import reading
+    from pallet_suite.commands.paths import output_file
+    from pallet_suite.errors import PalletError
     from pallet_suite.masks.registry import make_mask
-    from pallet_suite.plan import load_plan
+    from pallet_suite.plan import check_box, load_plan
     from pallet_suite.simulate import build_state
 
+    if method == "learned" and checkpoint is None:
+        raise PalletError("--method learned needs --checkpoint DIR (a mask checkpoint or a training run)")
+    if checkpoint is not None and method != "learned":
+        raise PalletError(f"--checkpoint is for --method learned, not {method}")
+    output_file(render, "--render", (".png",))
     scenario, steps = load_plan(plan)
     box = parse_box(box_json)
-    if orientation not in scenario.orientations:
-        raise PlanError(f"--orientation {orientation} is not allowed in scenario '{scenario.name}' "
-                        f"(allowed: {list(scenario.orientations)})")
-    size, limits = box.oriented_size(orientation), (*scenario.pallet_size, scenario.max_height)
-    if any(s > lim + 1e-9 for s, lim in zip(size, limits)):
-        raise PlanError(f"--box {list(box.size)} in orientation {orientation} is larger than the pallet {list(limits)}")
+    check_box(box, orientation, scenario, "--box")
     state = build_state(scenario, steps)
-    feasible = make_mask(method, scenario, checkpoint=checkpoint, seed=seed).feasible(state, box, orientation)
+    with reading(checkpoint, "mask checkpoint"):
+        provider = make_mask(method, scenario, checkpoint=checkpoint, seed=seed)
+    feasible = provider.feasible(state, box, orientation)
     cells = [[int(x), int(y)] for x, y in np.argwhere(feasible)]
     if render:
         from pallet_suite.labelling.picture import render_mask

@@ -60,6 +60,7 @@ def verify_option(default: int) -> Callable:
 def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: str | None, seed: int = 0,
                     default: str = "greedy", verify: int = 0):
     """A Planner from --planner or --checkpoint (not both); the checkpoint path is checked first."""
+    from pallet_suite.commands.inputs import reading
     from pallet_suite.errors import CheckpointError, PalletError
 
     if planner_name and checkpoint:
@@ -69,7 +70,8 @@ def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: st
             raise CheckpointError(f"checkpoint not found: {checkpoint}")
         from train.planner import PolicyPlanner
 
-        return PolicyPlanner.load(checkpoint, scenario=scenario, seed=seed, verify=verify)
+        with reading(checkpoint, "planner checkpoint"):
+            return PolicyPlanner.load(checkpoint, scenario=scenario, seed=seed, verify=verify)
     from pallet_suite.planners.registry import make_planner
 
     return make_planner(planner_name or default, scenario, seed=seed)

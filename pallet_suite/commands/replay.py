@@ -24,10 +24,15 @@ def replay(demo: str, mode: str, video: str | None, camera: str, video_size: tup
     """Replay DEMO.hdf5 (robosuite's demo layout, e.g. from `pallet deploy --record`) without a window."""
     from pallet_suite.arm.deploy import VideoSettings
     from pallet_suite.arm.replay import replay_demo
+    from pallet_suite.commands.inputs import reading
+    from pallet_suite.commands.paths import output_file
+    from pallet_suite.commands.streams import stdout_to_stderr
 
+    output_file(video, "--video", (".mp4",))
     settings = VideoSettings(camera=camera, width=video_size[0], height=video_size[1], fps=fps)
-    report = replay_demo(demo, mode=mode, video=video, video_settings=settings, progress=not as_json,
-                         verbose=verbose)
+    with stdout_to_stderr(as_json), reading(demo, "robosuite demo"):
+        report = replay_demo(demo, mode=mode, video=video, video_settings=settings, progress=not as_json,
+                             verbose=verbose)
     if as_json:
         click.echo(json.dumps(report, indent=2))
         return

@@ -11,15 +11,17 @@ import click
 @click.option("--json", "as_json", is_flag=True, help="Print the contract JSON report.")
 @click.option("--execution-noise/--exact-execution", "execution_noise", default=None,
               help="Drop each box with placement noise, or exactly (default: as the plan's scenario says).")
-@click.option("--noise-seed", type=int, default=None,
+@click.option("--noise-seed", type=click.IntRange(0), default=None,
               help="Seed of the execution noise (implies --execution-noise unless --exact-execution; default 0).")
 @click.option("--render", type=click.Path(dir_okay=False), default=None, help="Write a PNG of the final pallet.")
 def simulate(plan: str, as_json: bool, execution_noise: bool | None, noise_seed: int | None,
              render: str | None) -> None:
     """Drop each box of PLAN onto the pallet in order and report whether the pile holds."""
+    from pallet_suite.commands.paths import output_file
     from pallet_suite.plan import load_plan
     from pallet_suite.simulate import simulate_plan
 
+    output_file(render, "--render", (".png",))
     scenario, steps = load_plan(plan)
     if execution_noise is None and noise_seed is not None:
         execution_noise = True

@@ -36,6 +36,8 @@ def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dic
     """Train the learned action mask on labelled DATA and write the run folder OUT."""
     import torch
 
+    from pallet_suite.commands.inputs import reading
+    from pallet_suite.commands.paths import output_folder
     from pallet_suite.errors import PalletError
     from pallet_suite.labelling.dataset import read_records
     from pallet_suite.masks.learned import LearnedMask, encoding_for, new_model
@@ -50,8 +52,10 @@ def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dic
         raise PalletError(f"--widths must be comma-separated integers, got {widths!r}") from None
     if not width_list or min(width_list) < 1:
         raise PalletError(f"--widths must be positive integers, got {widths!r}")
+    output_folder(out, "--out")
     torch.set_num_threads(threads)
-    scenario, records = read_records(data)
+    with reading(data, "label shard"):
+        scenario, records = read_records(data)
     records = [r for r in records if r.label is not None][:limit]
     dataset = MaskDataset(scenario, capacity)
     dataset.extend(records)

@@ -11,9 +11,11 @@ import click
 @click.option("--label", "labels", multiple=True, help="Legend label per run (default: folder names).")
 def plot(runs, out, labels) -> None:
     """Validation IoU, end-reason rates and space utilisation over env steps, one line per run."""
+    from pallet_suite.commands.paths import output_file
     from pallet_suite.errors import PalletError
     from train.plots import plot_runs
 
     if labels and len(labels) != len(runs):
         raise PalletError(f"give one --label per run ({len(runs)}), got {len(labels)}")
+    output_file(out, "--out", (".png",))
     click.echo(f"wrote {plot_runs(runs, out, labels or None)}")

@@ -62,11 +62,15 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
         online=OnlineMaskConfig(samples_per_update=mask_samples, label_workers=label_workers, net=mask_net),
         policy=policy, warm_start=warm_start, demonstrations=demonstrations,
         warm=WarmStartConfig(episodes=warm_episodes, dagger_rounds=dagger_rounds))
+    if resume:
+        from train.commands.resume import refuse_changed_settings
+
+        refuse_changed_settings(click.get_current_context(), out, scenario.to_dict())
     run = TrainingRun.open(out, config, resume, steps)
     last = run.train(progress=not as_json)
     if as_json:
         click.echo(json.dumps(last, indent=2, default=float))
     else:
-        click.echo(f"trained {run.config.steps} steps into {out}: " + ", ".join(
+        click.echo(f"trained to {run.model.num_timesteps} steps (target {run.config.steps}) in {out}: " + ", ".join(
             f"{k} {v:.3f}" for k, v in last.items() if k in ("utilization", "success_rate", "mask_iou")
             and isinstance(v, float)))

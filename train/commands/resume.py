@@ -1,0 +1,65 @@
+"""`pallet train --resume`: a run continues with its own settings, so a flag that would change them is refused.
+
+The run folder's config.json is what the run was trained with; applying a new seed, mask or
+scenario halfway through would make a run whose checkpoints, logs and figures mix two settings.
+Only --steps (the new target) applies on resume; any other flag given on the command line must
+match the run's value, or the command stops with one line naming the flags that differ.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from pallet_suite.errors import PalletError
+
+# train's parameter name -> dotted key of RunConfig.to_dict()
+SETTINGS: dict[str, str] = {
+    "seed": "seed", "mask_name": "mask", "selection": "selection", "placement": "placement",
+    "masking": "masking", "policy": "policy", "warm_start": "warm_start", "demonstrations": "demonstrations",
+    "envs": "envs", "record_prob": "record_probability", "n_steps": "agent.n_steps",
+    "mask_samples": "online.samples_per_update", "label_workers": "online.label_workers", "mask_net": "online.net",
+    "labels": "online.labels", "label_backend": "online.label_backend", "ray_address": "online.ray_address",
+    "warm_episodes": "warm.episodes", "dagger_rounds": "warm.dagger_rounds",
+}
+SCENARIO_PARAMS = ("preset", "scenario_file", "execution_noise")
+APPLIED = ("steps", "out", "resume", "as_json")
+
+
+def _lookup(config: dict, dotted: str) -> Any:
+    for key in dotted.split("."):
+        config = config.get(key) if isinstance(config, dict) else None
+    return config
+
+
+def _flag(ctx: click.Context, name: str, value: Any) -> str:
+    option = next(p for p in ctx.command.params if p.name == name)
+    return f"{option.opts[0]} {value}" if not getattr(option, "is_flag", False) else option.opts[0]
+
+
+def refuse_changed_settings(ctx: click.Context, out: str | Path, scenario_dict: dict) -> None:
+    """PalletError naming every flag given on the command line whose value differs from the run in `out`.
+
+    `scenario_dict` is the scenario the command line chose (compared only when --preset, --scenario
+    or an execution-noise flag was given).
+    """
+    from train.checkpoint import CONFIG_FILE, read_json
+    from train.run import RunConfig
+
+    file = Path(out) / CONFIG_FILE
+    if not file.is_file():
+        return  # TrainingRun.open says there is nothing to resume
+    saved = RunConfig.from_dict(read_json(file)).to_dict()
+    given = {name for name in ctx.params
+             if ctx.get_parameter_source(name) is click.core.ParameterSource.COMMANDLINE}
+    differ = []
+    for name in sorted(given - set(APPLIED) - set(SCENARIO_PARAMS)):
+        run_value = _lookup(saved, SETTINGS[name]) if name in SETTINGS else None
+        if name not in SETTINGS or ctx.params[name] != run_value:
+            differ.append(f"{_flag(ctx, name, ctx.params[name])} (the run has {run_value!r})")
+    if given & set(SCENARIO_PARAMS) and scenario_dict != saved["scenario"]:
+        differ.append(f"the scenario (the run has '{saved['scenario'].get('name')}')")
+    if differ:
+        raise PalletError(f"--resume continues {out} with the settings in its {CONFIG_FILE} and applies only --steps; "
+                          f"refusing {', '.join(differ)}: drop them, or train a new run into another --out")
