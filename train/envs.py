@@ -90,7 +90,9 @@ class TrainEnv(gym.Wrapper):
             unstable = info["end_reason"] == "unstable"
             if box is not None and self.recording.should_record(unstable, self.record_rng):
                 orientation = env.scenario.orientations[int(np.asarray(action).ravel()[1])]
-                info["mask_query"] = Query(state, box, orientation, int(self.record_rng.integers(2 ** 31)))
+                cell = info["used_cell"] or info["chosen_cell"]  # where the box went (or was aimed)
+                info["mask_query"] = Query(state, box, orientation, int(self.record_rng.integers(2 ** 31)),
+                                           tuple(int(c) for c in cell), info["end_reason"] in ("unstable", "infeasible"))
         return obs, reward, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:

@@ -5,9 +5,13 @@ cells and settled poses, query box, orientation, noise seed, label map), so shar
 labelling farm load directly and the buffer persists in the same format: one shard, written
 atomically. Each record gets a running id when it enters; ids with `id % 5 == 4` are validation,
 the rest training, so the 8:2 split is exact and a record never changes side as old ones leave.
+A record may be sparse (its `labelled` map names the cells its label decides); online learning
+labels every validation id fully (`is_validation`), so validation scores stay comparable with
+full-map training.
 
 `RecordingPolicy` is the paper's rule for which rollout steps to label: every step that ended
-unstable, any other with probability 0.1.
+unstable, any other with probability 0.1; and the schedule that thins the ordinary steps once the
+mask's validation IoU has stopped rising (`fraction`).
 """
 from __future__ import annotations
 
@@ -26,19 +30,44 @@ VAL_EVERY = 5  # one record in five is validation: the paper's 8:2 split
 DEFAULT_CAPACITY = 16_000
 
 
+def is_validation(record_id: int) -> bool:
+    """The fixed 8:2 split: one id in five is validation."""
+    return record_id % VAL_EVERY == VAL_EVERY - 1
+
+
 @dataclass(frozen=True)
 class RecordingPolicy:
-    """Which rollout steps go to the labeller: unstable endings always, other steps with `probability`."""
+    """Which rollout steps go to the labeller: unstable endings always, other steps with `probability`.
+
+    Schedule: the envs record ordinary steps at `probability`; the learner keeps `fraction(stale)`
+    of them, where `stale` counts the policy updates since validation IoU last rose by `min_gain`.
+    The fraction halves after every `patience` stale updates, down to `min_fraction`, and is back to
+    1 as soon as IoU rises again (a new kind of pile the mask gets wrong). Failed endings (unstable or
+    infeasible: the mask's mistakes) are always kept.
+    """
 
     probability: float = 0.1
+    patience: int = 4
+    min_gain: float = 0.005
+    min_fraction: float = 0.125
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.probability <= 1.0:
             raise PalletError(f"recording probability must lie in [0, 1], got {self.probability}")
+        if self.patience < 1 or not 0.0 < self.min_fraction <= 1.0:
+            raise PalletError("recording patience must be positive and min_fraction lie in (0, 1]")
 
     def should_record(self, ended_unstable: bool, rng: np.random.Generator) -> bool:
         """Draws from `rng` only for ordinary steps, so unstable endings do not shift the stream."""
         return ended_unstable or bool(rng.random() < self.probability)
+
+    def fraction(self, stale: int) -> float:
+        """The share of recorded ordinary steps kept after `stale` updates without an IoU gain."""
+        return max(self.min_fraction, 0.5 ** (stale // self.patience))
+
+    def keep(self, failed: bool, stale: int, rng: np.random.Generator) -> bool:
+        """Whether the learner labels a recorded step (draws from `rng` only for ordinary steps)."""
+        return failed or bool(rng.random() < self.fraction(stale))
 
 
 class MaskDataset:
@@ -62,21 +91,27 @@ class MaskDataset:
     def extend(self, records: Iterable[Record]) -> int:
         """Append labelled records (re-numbered by arrival); returns how many were added."""
         count = 0
-        grid = self.scenario.grid_shape[:2]
         for record in records:
-            if record.label is None or record.label.shape != grid:
-                raise PalletError(f"a dataset record needs a {grid[0]}x{grid[1]} label map")
-            self._records.append(Record(self._next_id, record.query, np.asarray(record.label, dtype=bool)))
+            self._records.append(self._checked(self._next_id, record))
             self._next_id += 1
             count += 1
         return count
+
+    def _checked(self, record_id: int, record: Record) -> Record:
+        grid = self.scenario.grid_shape[:2]
+        if record.label is None or record.label.shape != grid:
+            raise PalletError(f"a dataset record needs a {grid[0]}x{grid[1]} label map")
+        if record.labelled is not None and record.labelled.shape != grid:
+            raise PalletError(f"a dataset record's labelled cells must be a {grid[0]}x{grid[1]} map")
+        labelled = None if record.full else np.asarray(record.labelled, dtype=bool)
+        return Record(record_id, record.query, np.asarray(record.label, dtype=bool), labelled)
 
     def split(self, part: str) -> list[Record]:
         """'train' or 'val' records, oldest first."""
         if part not in ("train", "val"):
             raise PalletError(f"split must be 'train' or 'val', got {part!r}")
         want_val = part == "val"
-        return [r for r in self._records if (r.index % VAL_EVERY == VAL_EVERY - 1) == want_val]
+        return [r for r in self._records if is_validation(r.index) == want_val]
 
     def records(self) -> Sequence[Record]:
         return tuple(self._records)
@@ -101,7 +136,7 @@ class MaskDataset:
         ids = [r.index for r in labelled]
         if len(set(ids)) == len(ids) and ids == sorted(ids):
             for record in labelled[-capacity:]:
-                dataset._records.append(Record(record.index, record.query, np.asarray(record.label, dtype=bool)))
+                dataset._records.append(dataset._checked(record.index, record))
             dataset._next_id = ids[-1] + 1 if ids else 0
         else:
             dataset.extend(labelled[-capacity:])

@@ -1,10 +1,11 @@
 """Supervised training of the mask network on the feasible dataset: loss, metrics, schedule, early stop.
 
 The loss covers only the cells the network must learn (`encoding.learnable`: where the box fits
-the pallet, and for the per-cell network also not decided by the paper's shortcuts): BCE, plus optionally a soft Dice term
+the pallet, and for the per-cell network also not decided by the paper's shortcuts) and that the
+record's label decides (all cells of a full map, the requested ones of a sparse map): BCE, plus optionally a soft Dice term
 (`dice_weight`), which weighs the few feasible cells of a crowded pallet as much as the many of an
 empty one. Validation reports IoU, precision and recall of the thresholded, geometry-restricted
-map, pooled over all cells of the validation records (the paper's IoU), and the false-positive and
+map, pooled over all labelled cells of the validation records (the paper's IoU), and the false-positive and
 false-negative rates over the cells only physics decides (fit, off the floor, at least 25 %
 supported: `physics_fpr`, `physics_fnr`), optionally only the newest
 `max_val_records` of them (online learning caps it so validation does not grow with the FIFO).
@@ -96,10 +97,14 @@ def mask_loss(logits: torch.Tensor, target: torch.Tensor, fits: torch.Tensor, di
     return loss
 
 
-def _batch(encoding: MaskEncoding, records: Sequence[Record]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _batch(encoding: MaskEncoding,
+           records: Sequence[Record]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(inputs, target, fit maps, labelled cells) of `records`; labelled is all True for full maps."""
     inputs, fits = encoding.encode_batch([(r.query.state, r.query.box, r.query.orientation) for r in records])
     target = torch.from_numpy(np.stack([r.label for r in records]).astype(np.float32))
-    return inputs, target, torch.from_numpy(fits)
+    labelled = torch.from_numpy(np.stack([np.ones(fits.shape[1:], dtype=bool) if r.labelled is None else
+                                          np.asarray(r.labelled, dtype=bool) for r in records]))
+    return inputs, target, torch.from_numpy(fits), labelled
 
 
 def physics_cells(scenario: Scenario, records: Sequence[Record]) -> torch.Tensor:
@@ -172,16 +177,17 @@ def evaluate(model: MaskNet, encoding: MaskEncoding, records: Sequence[Record], 
     with torch.inference_mode():
         for start in range(0, len(records), batch_size):
             chunk = records[start:start + batch_size]
-            inputs, target, fits = _batch(encoding, chunk)
+            inputs, target, fits, labelled = _batch(encoding, chunk)
             logits = model(inputs)
-            loss_sum += float(mask_loss(logits, target, encoding.learnable(inputs, fits), dice_weight)) * len(inputs)
-            pred = (logits > 0) & fits
-            truth = target.bool()
+            weight = encoding.learnable(inputs, fits) & labelled
+            loss_sum += float(mask_loss(logits, target, weight, dice_weight)) * len(inputs)
+            pred = (logits > 0) & fits & labelled
+            truth = target.bool() & labelled
             tp += int((pred & truth).sum())
             fp += int((pred & ~truth).sum())
             fn += int((~pred & truth).sum())
-            hard = physics_cells(encoding.scenario if isinstance(encoding, CellEncoding) else chunk[0].query.state.scenario,
-                                 chunk)
+            hard = labelled & physics_cells(
+                encoding.scenario if isinstance(encoding, CellEncoding) else chunk[0].query.state.scenario, chunk)
             physics_fp += int((pred & ~truth & hard).sum())
             physics_neg += int((~truth & hard).sum())
             physics_fn += int((~pred & truth & hard).sum())
@@ -227,7 +233,11 @@ def train_mask(model: MaskNet, dataset: MaskDataset, epochs: int, config: TrainC
         losses = []
         for step in range(steps):
             idx = order[step * config.batch_size:(step + 1) * config.batch_size]
-            inputs, target, fits = _batch(encoding, [train[i] for i in idx])
+            inputs, target, fits, labelled = _batch(encoding, [train[i] for i in idx])
+            # Cells a sparse label leaves open count as not fitting, so they carry no loss (both
+            # encodings' learnable(inputs, fits) is fits & a map of inputs, so this is
+            # learnable(inputs, fits) & labelled) and mirror with the fit map under augmentation.
+            fits = fits & labelled
             if config.augment and isinstance(encoding, Encoding):
                 inputs, target, fits = augment(inputs, target, fits, rng)
             loss = mask_loss(model(inputs), target, encoding.learnable(inputs, fits), config.dice_weight)

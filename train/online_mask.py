@@ -11,10 +11,23 @@ one batched pass. The cost is a 25 x 25 bool map per env per step through the pi
 
 `OnlineMask` owns the network, the FIFO dataset, the optimiser and the labelling farm. `update`
 takes the queries the envs recorded during the rollout (the paper's recording policy, applied in
-`train.envs.TrainEnv`), labels them with the physics farm, appends them to the dataset, trains on a
-fixed number of samples (`samples_per_update`, drawn as epochs over the training split, at most
-`max_passes` passes while the split is small) and returns the validation scores on the newest
-`val_records` validation records. The network starts random and no heuristic is involved anywhere.
+`train.envs.TrainEnv`, thinned here by its schedule once validation IoU stops rising), appends to
+the dataset the labels of the previous update's queries, hands this rollout's queries to the farm,
+trains on a fixed number of samples (`samples_per_update`, drawn as epochs over the training
+split, at most `max_passes` passes while the split is small) and returns the validation scores on
+the newest `val_records` validation records. The network starts random and no heuristic is
+involved anywhere.
+
+Labels overlap the rollout: the farm's processes (a local pool, or Ray actors on this machine or
+a cluster) label update t's queries while the mask trains and the policy collects rollout t + 1,
+so each label reaches the dataset exactly one update after its query was recorded. Accounting:
+each query sent to the farm gets the dataset id it will have (`dataset.added` plus the queries
+still out), results enter in id order, and the queries still out are saved with every checkpoint
+(`pending.npz`) and resubmitted on `load`, so a kill loses no query and stores none twice (work
+the farm finished after the last checkpoint is redone). With `labels="sparse"` a training record
+carries labels only for the cells the policy chose (its 5 x 5 window) and 6 random cells needing
+physics (`pallet_suite.labelling.sparse`, a masked loss in `train.mask_training`); validation ids
+are always labelled fully, so the reported IoU is over full maps either way.
 
 Why a sample budget rather than "N epochs": the dataset grows by ~20 records per rollout while a
 gradient step on 32 maps costs ~0.9 s on one core, so epochs over a growing FIFO made mask training
@@ -37,23 +50,28 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from pallet_suite.cells import MASK_CHANNELS
 from pallet_suite.errors import PalletError
-from pallet_suite.labelling.dataset import Record
-from pallet_suite.labelling.farm import LabelFarm
+from pallet_suite.labelling.dataset import Record, read_shard, write_shard
+from pallet_suite.labelling.farm import BACKENDS, LabelFarm
+from pallet_suite.labelling.sparse import sparse_request
 from pallet_suite.labelling.states import Query
 from pallet_suite.masks.learned import LearnedMask, encoding_for, load_checkpoint, new_model, save_checkpoint
 from pallet_suite.scenario import Scenario
 from train.envs import marginal_action_mask
-from train.mask_dataset import DEFAULT_CAPACITY, MaskDataset
+from train.mask_dataset import DEFAULT_CAPACITY, MaskDataset, RecordingPolicy, is_validation
 from train.mask_training import TrainConfig, train_mask
 from train.observation import ObservationCodec
 
 DATASET_FILE = "dataset.npz"
 OPTIMIZER_FILE = "optimizer.pt"
+PENDING_FILE = "pending.npz"  # queries handed to the farm whose labels had not arrived at the checkpoint
+LABELS = ("sparse", "full")
 
 
 @dataclass(frozen=True)
 class OnlineMaskConfig:
-    """How the mask learns during training: sample budget per update, batches, validation, farm, FIFO."""
+    """How the mask learns during training: sample budget per update, batches, validation, farm, FIFO,
+    sparse or full labels for training records, and where the farm runs (`label_backend`, and for
+    Ray the cluster `ray_address`; None: RAY_ADDRESS if set, else a private instance)."""
 
     samples_per_update: int = 384
     batch_size: int = 32
@@ -63,11 +81,18 @@ class OnlineMaskConfig:
     val_records: int = 512
     max_passes: int = 12
     net: str = "cells"
+    labels: str = "sparse"
+    label_backend: str = "pool"
+    ray_address: str | None = None
 
     def __post_init__(self) -> None:
         for name in ("samples_per_update", "batch_size", "label_workers", "val_records", "max_passes"):
             if getattr(self, name) < 1:
                 raise PalletError(f"online mask {name} must be positive, got {getattr(self, name)}")
+        if self.labels not in LABELS:
+            raise PalletError(f"online mask labels must be one of {', '.join(LABELS)}, got {self.labels!r}")
+        if self.label_backend not in BACKENDS:
+            raise PalletError(f"unknown label backend {self.label_backend!r} (known: {', '.join(BACKENDS)})")
 
     @staticmethod
     def migrate(settings: dict) -> dict:
@@ -75,6 +100,7 @@ class OnlineMaskConfig:
         in today's terms: the samples one such update spent once the dataset was large, and validation
         on the whole split. Other settings pass through unchanged."""
         settings = {"net": "unet3d", **settings}  # runs from before the per-cell network used the U-Net
+        settings = {"labels": "full", **settings}  # and before sparse labels, full maps
         legacy = {"epochs", "max_batches", "min_batches"}
         if not legacy & set(settings):
             return dict(settings)
@@ -227,7 +253,9 @@ class CellMaskVecEnv(VecEnvWrapper):
 
 @dataclass(frozen=True)
 class UpdateMetrics:
-    """What one mask update did: records labelled, dataset size, validation scores, seconds spent."""
+    """What one mask update did: records whose labels arrived (and entered the dataset), dataset
+    size, validation scores, seconds waiting for labels and training, queries sent to the farm,
+    simulations behind the arrived labels, and the share of ordinary recorded steps kept."""
 
     labelled: int
     dataset: int
@@ -236,6 +264,9 @@ class UpdateMetrics:
     recall: float
     label_s: float
     train_s: float
+    submitted: int = 0
+    sims: int = 0
+    record_fraction: float = 1.0
 
 
 class OnlineMask:
@@ -248,23 +279,58 @@ class OnlineMask:
         self.provider = LearnedMask(self.model, self.encoding)
         self.dataset = MaskDataset(scenario, config.capacity)
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=config.lr, weight_decay=1e-5)
+        self.recording = RecordingPolicy()
         self.updates = 0
+        self.best_iou: float | None = None  # best validation IoU so far, and updates since it last rose
+        self.stale = 0
+        self.pending: list[Record] = []     # at the farm, in id order; ids follow the dataset's
         self._farm: LabelFarm | None = None
 
-    def label(self, queries: Sequence[Query]) -> list[Record]:
-        """Physics labels for the queries, from the farm's worker processes."""
-        if not queries:
-            return []
+    def requests(self, queries: Sequence[Query]) -> list[Record]:
+        """The farm's jobs for a rollout's queries: ordinary steps thinned by the recording schedule,
+        ids continuing after the dataset and the jobs still out, sparse except on validation ids."""
+        rng = np.random.default_rng([self.seed, 13, self.updates])
+        kept = [q for q in queries if self.recording.keep(q.failed, self.stale, rng)]
+        first = self.dataset.added + len(self.pending)
+        return [Record(i, q, labelled=None if self.config.labels == "full" or is_validation(i) else sparse_request(q))
+                for i, q in enumerate(kept, start=first)]
+
+    def submit(self, records: Sequence[Record]) -> None:
+        """Hand jobs to the farm (started on first use) without waiting for them."""
+        if not records:
+            return
         if self._farm is None:
-            self._farm = LabelFarm(self.scenario, workers=self.config.label_workers)
-        records = [Record(i, q) for i, q in enumerate(queries)]
-        return [Record(r.index, r.query, item.label) for r, item in zip(records, self._farm.run(records))]
+            self._farm = LabelFarm(self.scenario, workers=self.config.label_workers, backend=self.config.label_backend,
+                                   address=self.config.ray_address)
+        self._farm.submit(records)
+        self.pending.extend(records)
+
+    def collect(self) -> tuple[list[Record], int]:
+        """Wait for every pending job; the labelled records in id order and their simulation count."""
+        if not self.pending:
+            return [], 0
+        if self._farm is None:  # closed since they were sent: the jobs go to a fresh farm
+            out, self.pending = self.pending, []
+            self.submit(out)
+        jobs = {r.index: r for r in self.pending}
+        results = sorted(self._farm.collect(), key=lambda item: item.index)
+        if [item.index for item in results] != sorted(jobs):
+            raise PalletError("the labelling farm returned other records than were pending")
+        self.pending = []
+        return ([Record(item.index, jobs[item.index].query, item.label, item.labelled) for item in results],
+                sum(item.sims for item in results))
 
     def update(self, queries: Sequence[Query]) -> UpdateMetrics:
-        """Label the rollout's queries, append them to the FIFO, train a few epochs, score on validation."""
+        """Store the labels that arrived, send this rollout's queries to the farm, train, score on validation."""
         started = time.perf_counter()
-        self.dataset.extend(self.label(queries))
+        arrived, sims = self.collect()
+        if arrived and arrived[0].index != self.dataset.added:
+            raise PalletError(f"labels for record {arrived[0].index} arrived, the dataset expects {self.dataset.added}")
+        self.dataset.extend(arrived)
         labelled = time.perf_counter()
+        fraction = self.recording.fraction(self.stale)
+        jobs = self.requests(queries)
+        self.submit(jobs)
         scores = {"iou": float("nan"), "precision": float("nan"), "recall": float("nan")}
         train_records = len(self.dataset.split("train"))
         if train_records >= 2 and self.dataset.split("val"):
@@ -274,34 +340,52 @@ class OnlineMask:
             result = train_mask(self.model, self.dataset, epochs, config, self.encoding,
                                 optimizer=self.optimizer, progress=False)
             scores = {k: getattr(result.best, k) for k in scores}
+            self._track(scores["iou"])
         self.model.eval()
         self.updates += 1
-        return UpdateMetrics(len(queries), len(self.dataset), scores["iou"], scores["precision"], scores["recall"],
-                             labelled - started, time.perf_counter() - labelled)
+        return UpdateMetrics(len(arrived), len(self.dataset), scores["iou"], scores["precision"], scores["recall"],
+                             labelled - started, time.perf_counter() - labelled, len(jobs), sims, fraction)
+
+    def _track(self, iou: float) -> None:
+        """Count updates since validation IoU last rose by the recording policy's `min_gain`."""
+        if self.best_iou is None or iou > self.best_iou + self.recording.min_gain:
+            self.best_iou, self.stale = iou, 0
+        else:
+            self.stale += 1
 
     def save(self, folder: str | Path) -> None:
-        """Network (the `learned` mask's checkpoint format), optimiser and dataset into `folder`."""
+        """Network (the `learned` mask's checkpoint format), optimiser, dataset and pending jobs into `folder`."""
         folder = Path(folder)
-        save_checkpoint(folder, self.model, self.encoding, extra={"updates": self.updates})
+        save_checkpoint(folder, self.model, self.encoding,
+                        extra={"updates": self.updates, "best_iou": self.best_iou, "stale": self.stale})
         torch.save(self.optimizer.state_dict(), folder / OPTIMIZER_FILE)
         if len(self.dataset):
             self.dataset.save(folder / DATASET_FILE)
+        if self.pending:
+            write_shard(folder / PENDING_FILE, self.scenario, self.pending)
 
     def load(self, folder: str | Path) -> None:
         """Restore what `save` wrote: the saved network (its own widths, whatever today's default), the
-        optimiser over it and the dataset; `provider` keeps serving, now with the restored network."""
+        optimiser over it, the dataset and the schedule's state, and resubmit the jobs that were out;
+        `provider` keeps serving, now with the restored network."""
         folder = Path(folder)
         model, encoding, meta = load_checkpoint(folder, self.scenario)
         self.model = self.provider.model = model.eval()
         self.encoding = self.provider.encoding = encoding
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=self.config.lr, weight_decay=1e-5)
         self.updates = int(meta.get("updates", 0))
+        self.best_iou, self.stale = meta.get("best_iou"), int(meta.get("stale", 0))
         if (folder / OPTIMIZER_FILE).is_file():
             self.optimizer.load_state_dict(torch.load(folder / OPTIMIZER_FILE, weights_only=True))
         if (folder / DATASET_FILE).is_file():
             self.dataset = MaskDataset.load(folder / DATASET_FILE, self.scenario, self.config.capacity)
+        self.close()
+        self.pending = []  # what this object had sent is superseded by the checkpoint's jobs
+        if (folder / PENDING_FILE).is_file():
+            self.submit(read_shard(folder / PENDING_FILE, self.scenario)[1])
 
     def close(self) -> None:
+        """Stop the farm; jobs still out stay in `pending` (a checkpoint keeps them)."""
         if self._farm is not None:
             self._farm.close()
             self._farm = None

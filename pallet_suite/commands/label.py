@@ -10,18 +10,21 @@ import click
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(1), help="Parallel labelling workers.")
 @click.option("--label-backend", type=click.Choice(["pool", "ray"]), default="pool", show_default=True,
               help="Process pool on this machine, or Ray (extra [ray]).")
+@click.option("--ray-address", default=None, envvar="RAY_ADDRESS", show_envvar=True,
+              help="Join this Ray cluster (e.g. 10.0.0.5:6379) instead of starting a private instance.")
 @click.option("--seed", default=None, type=click.IntRange(0),
               help="Relabel with noise seeds drawn from this seed (default: the seeds recorded with the states).")
 @click.option("--draws", default=1, show_default=True, type=click.IntRange(1), help="Noise draws per simulated cell.")
 @click.option("--rule", type=click.Choice(["all", "majority"]), default="all", show_default=True,
               help="Stable if all draws, or a majority, are stable.")
 @click.option("--shard-size", default=64, show_default=True, type=click.IntRange(1), help="Records per output shard.")
-def label(source: str, out: str, workers: int, label_backend: str, seed: int | None, draws: int, rule: str,
-          shard_size: int) -> None:
-    """Label every state of IN (a shard file or folder) and append the labelled records to OUT.
+def label(source: str, out: str, workers: int, label_backend: str, ray_address: str | None, seed: int | None,
+          draws: int, rule: str, shard_size: int) -> None:
+    """Label every state of IN (a shard file or folder) with full maps and append them to OUT.
 
     Shards land atomically; rerun the same command after an interruption and it labels only the
-    records OUT does not hold yet.
+    records OUT does not hold yet. With --label-backend ray and a cluster address, the --workers
+    labelling actors run wherever the cluster has free CPUs.
     """
     import dataclasses
 
@@ -35,6 +38,7 @@ def label(source: str, out: str, workers: int, label_backend: str, seed: int | N
 
     with reading(source, "label shard"):
         scenario, records = read_records(source)
+    records = [dataclasses.replace(r, labelled=None) for r in records]  # full maps, whatever was requested
     if seed is not None:
         seeds = np.random.default_rng(seed).integers(2 ** 31, size=len(records))
         records = [dataclasses.replace(r, query=dataclasses.replace(r.query, seed=int(s)))
@@ -46,7 +50,7 @@ def label(source: str, out: str, workers: int, label_backend: str, seed: int | N
         todo = [r for r in records if r.index not in writer.done]
         skipped = len(records) - len(todo)
         sims = 0
-        with LabelFarm(scenario, workers, label_backend, LabelConfig(draws, rule)) as farm, \
+        with LabelFarm(scenario, workers, label_backend, LabelConfig(draws, rule), address=ray_address) as farm, \
                 tqdm(total=len(todo), desc="labelling", unit="map") as bar:
             for item in farm.imap(todo) if todo else ():
                 writer.append(dataclasses.replace(by_index[item.index], label=item.label))

@@ -3,7 +3,10 @@
 A shard holds R records. Each record is a pallet state that can be rebuilt exactly (every placed
 box's size, density, rigidity, orientation, cell and settled physics pose), the query box and
 orientation, the noise seed, the record's index in its source, and optionally the label map.
-Ragged per-record box lists are stored flat with offsets. The scenario travels with every shard as
+Recorded queries also keep the cell the policy used and whether the step ended in failure, and a
+sparse record keeps which cells its label decides (`labelled`; a record without it is a full
+map). Files written before those fields existed load with their defaults (no cell, not failed,
+full maps). Ragged per-record box lists are stored flat with offsets. The scenario travels with every shard as
 JSON, so a shard is self-contained. A shard is first written to a temporary file in the same folder
 and then moved into place with os.replace: a crash leaves either the whole shard or none of it.
 """
@@ -24,7 +27,8 @@ from pallet_suite.pallet import POSE_WIDTH, PalletState, PlacedBox
 from pallet_suite.scenario import Scenario, parse_scenario
 
 SHARD_GLOB = "shard-*.npz"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: query cell, failure flag and labelled cells (version 1 files load as full maps)
+NO_CELL = -1
 
 
 class DatasetError(PalletError):
@@ -33,11 +37,21 @@ class DatasetError(PalletError):
 
 @dataclass(frozen=True)
 class Record:
-    """One stored query with its index in the source and, once labelled, its map."""
+    """One stored query with its index in the source and, once labelled, its map.
+
+    `labelled` (bool[L, W]) names the cells the label decides; None means every cell (a full map).
+    On a record still to be labelled it is the request: the cells to label (see `labelling.sparse`).
+    """
 
     index: int
     query: Query
     label: np.ndarray | None = None
+    labelled: np.ndarray | None = None
+
+    @property
+    def full(self) -> bool:
+        """True if the label (or the request) covers every cell."""
+        return self.labelled is None or bool(np.all(self.labelled))
 
 
 def _box_row(box: Box) -> list[float]:
@@ -82,9 +96,16 @@ def write_shard(path: str | Path, scenario: Scenario, records: Sequence[Record])
         "query_box": np.array([_box_row(r.query.box) for r in records], dtype=np.float64),
         "query_orientation": np.array([r.query.orientation for r in records], dtype=np.int8),
         "seed": np.array([r.query.seed for r in records], dtype=np.int64),
+        "query_cell": np.array([r.query.cell if r.query.cell is not None else (NO_CELL, NO_CELL) for r in records],
+                               dtype=np.int32).reshape(-1, 2),
+        "query_failed": np.array([r.query.failed for r in records], dtype=bool),
     }
     if all(r.label is not None for r in records):
         arrays["label"] = np.stack([np.asarray(r.label, dtype=bool) for r in records])
+    if not all(r.full for r in records):
+        grid = scenario.grid_shape[:2]
+        arrays["labelled"] = np.stack([np.ones(grid, dtype=bool) if r.labelled is None else
+                                       np.asarray(r.labelled, dtype=bool) for r in records])
     return atomic_write(path, lambda handle: np.savez_compressed(handle, **arrays), suffix=".npz")
 
 
@@ -104,15 +125,20 @@ def read_shard(path: str | Path, scenario: Scenario | None = None) -> tuple[Scen
     if scenario is not None and stored.to_dict() != scenario.to_dict():
         raise DatasetError(f"{path}: recorded with scenario '{stored.name}', which differs from '{scenario.name}'")
     scenario = scenario or stored
-    offsets, labels = arrays["offsets"], arrays.get("label")
+    offsets, labels, labelled = arrays["offsets"], arrays.get("label"), arrays.get("labelled")
+    count = len(arrays["index"])
+    cells = arrays.get("query_cell", np.full((count, 2), NO_CELL))
+    failed = arrays.get("query_failed", np.zeros(count, dtype=bool))
     records = []
     for r, index in enumerate(arrays["index"]):
         rows = slice(offsets[r], offsets[r + 1])
         state = rebuild_state(scenario, arrays["box"][rows], arrays["box_orientation"][rows],
                               arrays["box_cell"][rows], arrays["box_pose"][rows])
+        cell = None if cells[r][0] == NO_CELL else (int(cells[r][0]), int(cells[r][1]))
         query = Query(state, _box_from_row(arrays["query_box"][r]), int(arrays["query_orientation"][r]),
-                      int(arrays["seed"][r]))
-        records.append(Record(int(index), query, None if labels is None else labels[r]))
+                      int(arrays["seed"][r]), cell, bool(failed[r]))
+        known = None if labelled is None or labelled[r].all() else labelled[r]
+        records.append(Record(int(index), query, None if labels is None else labels[r], known))
     return scenario, records
 
 

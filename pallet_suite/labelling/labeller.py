@@ -70,11 +70,13 @@ class Shortcuts:
 
 @dataclass(frozen=True)
 class LabelMap:
-    """A labelled map: feasible cells, which cells were simulated, and how many simulations ran."""
+    """A labelled map: feasible cells, which cells were simulated, how many simulations ran, and which
+    cells the map decides (all of them, unless `label` was asked for some cells only)."""
 
     feasible: np.ndarray   # bool[L, W]
     simulated: np.ndarray  # bool[L, W]
     sims: int
+    labelled: np.ndarray   # bool[L, W]: decided by a shortcut or simulated
 
 
 def shortcuts(state: PalletState, box: Box, orientation: int) -> Shortcuts:
@@ -106,7 +108,7 @@ class Labeller:
         """The feasibility map of `box` in `orientation` on `state`.
 
         With `cells` (bool[L, W]) only those cells are simulated; the others that need physics are
-        left infeasible and unsimulated (for sampling studies).
+        left infeasible, unsimulated and outside `labelled` (sparse labels, sampling studies).
         """
         cuts = shortcuts(state, box, orientation)
         todo = cuts.to_simulate if cells is None else cuts.to_simulate & cells
@@ -127,7 +129,7 @@ class Labeller:
                 sims += 1
                 verdict = self.config.decided(stable, unstable)
             feasible[x, y] = verdict
-        return LabelMap(feasible, todo, sims)
+        return LabelMap(feasible, todo, sims, ~cuts.to_simulate | todo)
 
     def _scene_judge(self, state: PalletState, placed, scenes: dict):
         """A function rng -> Verdict for one cell: a shared compiled scene (fast) or the oracle (plain)."""

@@ -19,12 +19,19 @@ from pallet_suite.scenario import Scenario
 
 @dataclass(frozen=True)
 class Query:
-    """One thing to label: a pallet state, the box to place, its orientation and the noise seed."""
+    """One thing to label: a pallet state, the box to place, its orientation and the noise seed.
+
+    A query recorded in training also says where the policy put the box (`cell`, the centre of a
+    sparse label's window; None when unknown) and whether that step ended the episode in failure (`failed`:
+    unstable or infeasible; the recording policy keeps every such query however far it thins the others).
+    """
 
     state: PalletState
     box: Box
     orientation: int
     seed: int
+    cell: tuple[int, int] | None = None
+    failed: bool = False
 
 
 def random_play(scenario: Scenario, placements: int, rng: np.random.Generator,

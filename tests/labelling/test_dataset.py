@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,31 @@ def test_bad_inputs_are_dataset_errors(tmp_path, quick, paper, quick_records):
         read_records(tmp_path / "missing")
     with pytest.raises(DatasetError):
         write_shard(tmp_path / "e.npz", quick, [])
+
+
+def test_recorded_cell_failure_flag_and_labelled_cells_round_trip(tmp_path, quick, quick_records):
+    grid = quick.grid_shape[:2]
+    sparse = np.zeros(grid, dtype=bool)
+    sparse[2:5, 3:6] = True
+    records = [dataclasses.replace(quick_records[0], query=dataclasses.replace(quick_records[0].query, cell=(3, 4),
+                                                                               failed=True),
+                                   label=np.zeros(grid, dtype=bool), labelled=sparse),
+               dataclasses.replace(quick_records[1], label=np.ones(grid, dtype=bool))]
+    write_shard(tmp_path / "a.npz", quick, records)
+    _, (first, second) = read_shard(tmp_path / "a.npz", quick)
+    assert first.query.cell == (3, 4) and first.query.failed and np.array_equal(first.labelled, sparse)
+    assert not first.full and second.full and second.labelled is None
+    assert second.query.cell is None and not second.query.failed
+
+
+def test_files_from_before_sparse_labels_load_as_full_maps(tmp_path, quick, quick_records):
+    grid = quick.grid_shape[:2]
+    write_shard(tmp_path / "new.npz", quick, [dataclasses.replace(r, label=np.ones(grid, dtype=bool))
+                                             for r in quick_records])
+    with np.load(tmp_path / "new.npz") as data:  # a version-1 file: no cell, failure flag or labelled map
+        old = {k: data[k] for k in data.files if k not in ("query_cell", "query_failed", "labelled")}
+    old["version"] = np.array(1)
+    np.savez_compressed(tmp_path / "old.npz", **old)
+    _, records = read_shard(tmp_path / "old.npz", quick)
+    assert [r.index for r in records] == [r.index for r in quick_records]
+    assert all(r.full and r.query.cell is None and not r.query.failed for r in records)

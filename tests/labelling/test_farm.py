@@ -24,6 +24,20 @@ def test_pool_of_two_gives_the_serial_labels(quick, quick_records, serial):
         assert np.array_equal(item.label, serial[item.index])
 
 
+def test_submit_returns_at_once_and_collect_yields_each_result_once(quick, quick_records, serial):
+    with LabelFarm(quick, workers=1) as farm:
+        farm.submit(quick_records[:2])
+        farm.submit(quick_records[2:])
+        assert farm.pending == {r.index for r in quick_records}
+        with pytest.raises(FarmError, match="distinct"):
+            farm.submit(quick_records[:1])  # still out: submitting it again would label it twice
+        results = list(farm.collect())
+        assert not farm.pending and not list(farm.collect())
+    assert sorted(item.index for item in results) == sorted(serial)
+    for item in results:
+        assert np.array_equal(item.label, serial[item.index]) and item.labelled is None
+
+
 def test_killed_worker_is_retried_without_lost_or_duplicate_labels(quick, quick_records, serial):
     seen, killed = [], []
 

@@ -60,6 +60,8 @@ def test_main_process_maps_equal_the_mask_on_the_real_state(quick):
                 query = info["mask_query"]
                 recorded += 1
                 assert query.box == buffer[action[0]]
+                assert query.cell == tuple(info["used_cell"] or info["chosen_cell"])  # sparse labels centre here
+                assert query.failed == (info["end_reason"] in ("unstable", "infeasible"))
                 np.testing.assert_array_equal(query.state.voxels, state.voxels)
     assert recorded > 0
 
@@ -80,13 +82,19 @@ def test_settings_from_before_the_sample_budget_migrate():
            "capacity": 16000, "min_batches": 24}
     config = OnlineMaskConfig(**OnlineMaskConfig.migrate(old))
     assert config.samples_per_update == 3 * 16 * 32 and config.val_records == 16000 and config.label_workers == 1
-    assert OnlineMaskConfig.migrate({"samples_per_update": 7}) == {"net": "unet3d", "samples_per_update": 7}
-    assert OnlineMaskConfig.migrate({"net": "cells"}) == {"net": "cells"}
+    assert OnlineMaskConfig.migrate({"samples_per_update": 7}) == {"net": "unet3d", "labels": "full",
+                                                                  "samples_per_update": 7}
+    assert OnlineMaskConfig.migrate({"net": "cells"}) == {"net": "cells", "labels": "full"}
+    assert OnlineMaskConfig.migrate({"net": "cells", "labels": "sparse"}) == {"net": "cells", "labels": "sparse"}
 
 
 def test_bad_config_is_refused():
     with pytest.raises(PalletError, match="samples_per_update"):
         OnlineMaskConfig(samples_per_update=0)
+    with pytest.raises(PalletError, match="labels"):
+        OnlineMaskConfig(labels="some")
+    with pytest.raises(PalletError, match="backend"):
+        OnlineMaskConfig(label_backend="spark")
 
 
 def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
@@ -94,11 +102,13 @@ def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
     from pallet_suite.labelling.states import mid_episode_queries
 
     queries = mid_episode_queries(quick, 12, seed=2)
-    config = OnlineMaskConfig(samples_per_update=16, batch_size=8, label_workers=1)
+    config = OnlineMaskConfig(samples_per_update=16, batch_size=8, label_workers=1, labels="full")
     online = OnlineMask(quick, config, seed=0)
     before = [p.detach().clone() for p in online.model.parameters()]
     try:
-        metrics = online.update(queries)
+        sent = online.update(queries)  # labels overlap the next rollout: they arrive one update later
+        assert (sent.labelled, sent.submitted, sent.dataset, len(online.pending)) == (0, 12, 0, 12)
+        metrics = online.update([])
         records = online.dataset.records()
         labeller = Labeller.for_scenario(quick)
         for record, query in zip(records[:3], queries[:3]):
@@ -111,7 +121,7 @@ def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
     online.save(tmp_path)
     again = OnlineMask(quick, online.config, seed=9)
     again.load(tmp_path)
-    assert len(again.dataset) == 12 and again.updates == 1
+    assert len(again.dataset) == 12 and again.updates == 2
     for a, b in zip(online.model.state_dict().values(), again.model.state_dict().values()):
         assert torch.equal(a, b)
     assert env.state is not None
@@ -145,3 +155,52 @@ def test_cell_mask_env_narrows_allowed_to_the_mask_on_the_real_state(quick):
         for env, info, action in zip(venv.envs, infos, actions):
             if info.get("used_cell") is not None:
                 assert tuple(info["used_cell"]) == tuple(action[2:])  # the env did not move the cell
+
+
+_KILLED_TRAINER = """
+import os, signal, sys
+from pallet_suite.labelling.states import mid_episode_queries
+from pallet_suite.scenario import load_scenario
+from train.online_mask import OnlineMask, OnlineMaskConfig
+
+quick = load_scenario(preset="quick")
+queries = mid_episode_queries(quick, 10, seed=4)
+online = OnlineMask(quick, OnlineMaskConfig(samples_per_update=8, batch_size=4, label_workers=1), seed=0)
+online.update(queries[:4])           # ids 0-3 out
+online.update(queries[4:])           # 0-3 in the dataset, 4-9 out
+online.save(sys.argv[1])             # the checkpoint, with the jobs still out
+os.kill(os.getpid(), signal.SIGKILL)  # killed while the farm labels 4-9
+"""
+
+
+def test_kill_during_labelling_then_resume_loses_and_repeats_nothing(quick, tmp_path):
+    import subprocess
+    import sys
+
+    from pallet_suite.labelling.states import mid_episode_queries
+    from train.mask_dataset import is_validation
+
+    folder = tmp_path / "checkpoint"
+    folder.mkdir()
+    done = subprocess.run([sys.executable, "-c", _KILLED_TRAINER, str(folder)], timeout=240)
+    assert done.returncode == -9 and (folder / "pending.npz").is_file()
+    queries = mid_episode_queries(quick, 10, seed=4)
+    resumed = OnlineMask(quick, OnlineMaskConfig(samples_per_update=8, batch_size=4, label_workers=1), seed=0)
+    try:
+        resumed.load(folder)
+        assert [r.index for r in resumed.dataset.records()] == list(range(4))
+        assert [r.index for r in resumed.pending] == list(range(4, 10))  # resubmitted at load
+        metrics = resumed.update(queries[:2])  # a new rollout's queries get the next ids
+        assert metrics.labelled == 6 and metrics.submitted == 2
+    finally:
+        resumed.close()
+    records = resumed.dataset.records()
+    assert [r.index for r in records] == list(range(10)) and [r.index for r in resumed.pending] == [10, 11]
+    labeller = Labeller.for_scenario(quick)
+    for record, query in zip(records, queries):
+        assert record.query.seed == query.seed  # each query once, in recording order
+        assert record.full or not is_validation(record.index)  # validation maps are always full
+    for record, query in zip(records[4:7], queries[4:7]):  # labelled after the resume
+        cells = None if record.full else record.labelled
+        expected = labeller.label(query.state, query.box, query.orientation, query.seed, cells=cells).feasible
+        assert np.array_equal(record.label, expected)

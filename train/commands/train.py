@@ -41,10 +41,17 @@ from pallet_suite.commands.options import execution_noise_option, scenario_optio
 @click.option("--mask-samples", default=384, show_default=True, type=click.IntRange(1),
               help="Samples the mask trains on at each policy update.")
 @click.option("--label-workers", default=2, show_default=True, type=click.IntRange(1))
+@click.option("--labels", default="sparse", show_default=True, type=click.Choice(["sparse", "full"]),
+              help="sparse: label the chosen cell's 5x5 window and 6 random cells of a training record "
+                   "(validation records stay full maps); full: every cell.")
+@click.option("--label-backend", type=click.Choice(["pool", "ray"]), default="pool", show_default=True,
+              help="Label in a process pool on this machine, or on Ray (extra [ray]).")
+@click.option("--ray-address", default=None, envvar="RAY_ADDRESS", show_envvar=True,
+              help="With --label-backend ray: join this Ray cluster instead of starting a private instance.")
 @click.option("--json", "as_json", is_flag=True, help="Print the last update's metrics as JSON.")
 def train(scenario, steps, out, resume, seed, mask_name, selection, placement, masking, policy, warm_start,
           demonstrations, warm_episodes, dagger_rounds, mask_net, envs, n_steps, record_prob, mask_samples,
-          label_workers, as_json) -> None:
+          label_workers, labels, label_backend, ray_address, as_json) -> None:
     """Train a planner; on --resume the settings come from the run folder and only --steps applies."""
     import torch
 
@@ -59,7 +66,8 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     config = None if resume else RunConfig(
         scenario=scenario.to_dict(), steps=steps, seed=seed, mask=mask_name, selection=selection,
         placement=placement, masking=masking, envs=envs, record_probability=record_prob, agent=agent,
-        online=OnlineMaskConfig(samples_per_update=mask_samples, label_workers=label_workers, net=mask_net),
+        online=OnlineMaskConfig(samples_per_update=mask_samples, label_workers=label_workers, net=mask_net,
+                                labels=labels, label_backend=label_backend, ray_address=ray_address),
         policy=policy, warm_start=warm_start, demonstrations=demonstrations,
         warm=WarmStartConfig(episodes=warm_episodes, dagger_rounds=dagger_rounds))
     if resume:
