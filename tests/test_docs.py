@@ -35,9 +35,7 @@ def python_blocks(text: str) -> list[tuple[int, str]]:
 
 
 # Blocks known to fail, owned elsewhere: id -> why. Strict, so a fixed block must leave this list.
-KNOWN_FAILING = {
-    "docs/robosuite.md:56": "uses `robosuite` without importing it, and learns 2,000 arm steps (too long for a doc test)",
-}
+KNOWN_FAILING: dict[str, str] = {}
 
 
 def _cases() -> list:
@@ -59,7 +57,7 @@ def test_fences_are_found():
 def test_documented_block_runs(code: str):
     if code.lstrip().startswith(SKIP):
         pytest.skip("marked illustrative only")
-    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     before = _children_cpu_s()
     try:
         done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,

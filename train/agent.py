@@ -9,7 +9,7 @@
   log-probability of the action actually played unknown to PPO's ratio; categorical heads give
   exact log-probabilities and entropies. With `masking="logits"`, MaskablePPO zeroes the
   probability of each head's infeasible values (per-head marginal masks, see
-  `train.envs.marginal_action_mask`); with `masking="project"` (the paper) the env moves the
+  `pallet_suite.envs.palletize.marginal_action_mask`); with `masking="project"` (the paper) the env moves the
   chosen cell to the nearest feasible one.
 
 VecNormalize: the observation is already scaled by the env, so only rewards are normalised

@@ -22,8 +22,10 @@ import numpy as np
 from gymnasium import spaces
 
 from pallet_suite.boxes import Box
-from pallet_suite.cells import CHANNELS, OptionEncoder
+from pallet_suite.cells import CHANNELS, MASK_CHANNELS, OptionEncoder
 from pallet_suite.masks.base import MaskProvider
+from pallet_suite.masks.cellnet import CellEncoding
+from pallet_suite.masks.learned import LearnedMask
 from pallet_suite.pallet import PalletState, box_extent
 from pallet_suite.scenario import Scenario
 
@@ -76,12 +78,18 @@ class CellObserver:
         rows = np.full(self.k, -1.0, np.float32)
         allowed = np.zeros((self.k, length, width), np.float32)
         context = self.encoder.context(pallet)
-        for k, (row, _, index, box) in enumerate(option_rows(self.scenario, buffer)):
-            orientation = self.scenario.orientations[index]
-            cells[k], fits = self.encoder.encode(pallet, box, orientation, context)
-            if self.mask is not None:
-                fits = fits & np.asarray(self.mask.feasible(pallet, box, orientation), dtype=bool)
+        options = option_rows(self.scenario, buffer)
+        for k, (row, _, index, box) in enumerate(options):
+            cells[k], fits = self.encoder.encode(pallet, box, self.scenario.orientations[index], context)
             rows[k], allowed[k] = row, fits
+        if self.mask is None or not options:
+            return {"cells": cells, "rows": rows, "allowed": allowed}
+        if isinstance(self.mask, LearnedMask) and isinstance(self.mask.encoding, CellEncoding):
+            # the per-cell mask network reads these very channels: one batched pass, no second encoding
+            allowed[:len(options)] *= self.mask.feasible_encoded(cells[:len(options)][:, list(MASK_CHANNELS)])
+        else:
+            for k, (_, _, index, box) in enumerate(options):
+                allowed[k] *= np.asarray(self.mask.feasible(pallet, box, self.scenario.orientations[index]), bool)
         return {"cells": cells, "rows": rows, "allowed": allowed}
 
 

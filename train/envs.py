@@ -52,20 +52,6 @@ class ExternalMask(MaskProvider):
         return self.next
 
 
-def marginal_action_mask(maps: np.ndarray) -> np.ndarray:
-    """MaskablePPO's flat MultiDiscrete mask from feasible maps bool[N, O, L, W] (empty slots all False).
-
-    The four heads are sampled independently, so each head's mask is the marginal: a slot, an
-    orientation, a row x or a column y is allowed if some feasible (slot, orientation, x, y) uses it.
-    With no feasible placement at all every action is allowed (the episode then ends infeasible).
-    """
-    n, o, length, width = maps.shape
-    if not maps.any():
-        return np.ones(n + o + length + width, dtype=bool)
-    return np.concatenate([maps.any(axis=(1, 2, 3)), maps.any(axis=(0, 2, 3)), maps.any(axis=(0, 1, 3)),
-                           maps.any(axis=(0, 1, 2))])
-
-
 class TrainEnv(gym.Wrapper):
     """PalletEnv for training: accepts `(action, map)` for an external mask and records mask queries."""
 
@@ -88,7 +74,10 @@ class TrainEnv(gym.Wrapper):
             state, buffer = before
             box = buffer[info["slot"]]
             unstable = info["end_reason"] == "unstable"
-            if box is not None and self.recording.should_record(unstable, self.record_rng):
+            # Failed endings are always recorded: an unstable one is a false positive of the mask, an
+            # infeasible one (the mask allowed nothing) most likely holds false negatives.
+            failed = unstable or info["end_reason"] == "infeasible"
+            if box is not None and self.recording.should_record(failed, self.record_rng):
                 orientation = env.scenario.orientations[int(np.asarray(action).ravel()[1])]
                 cell = info["used_cell"] or info["chosen_cell"]  # where the box went (or was aimed)
                 info["mask_query"] = Query(state, box, orientation, int(self.record_rng.integers(2 ** 31)),
@@ -96,15 +85,8 @@ class TrainEnv(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:
-        """Per-head masks from this env's own provider (see `marginal_action_mask`)."""
-        env = self.pallet_env
-        n, o = env.scenario.buffer_size, len(env.scenario.orientations)
-        length, width = env.scenario.grid_shape[:2]
-        maps = np.zeros((n, o, length, width), dtype=bool)
-        for slot in range(n):
-            for index in range(o):
-                maps[slot, index] = env.placement_mask(slot, index)
-        return marginal_action_mask(maps)
+        """Per-head masks from this env's own provider (`PalletEnv.action_masks`)."""
+        return self.pallet_env.action_masks()
 
 
 @dataclass(frozen=True)

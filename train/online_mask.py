@@ -49,6 +49,7 @@ import torch
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from pallet_suite.cells import MASK_CHANNELS
+from pallet_suite.envs.palletize import marginal_action_mask
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import Record, read_shard, write_shard
 from pallet_suite.labelling.farm import BACKENDS, LabelFarm
@@ -56,7 +57,6 @@ from pallet_suite.labelling.sparse import sparse_request
 from pallet_suite.labelling.states import Query
 from pallet_suite.masks.learned import LearnedMask, encoding_for, load_checkpoint, new_model, save_checkpoint
 from pallet_suite.scenario import Scenario
-from train.envs import marginal_action_mask
 from train.mask_dataset import DEFAULT_CAPACITY, MaskDataset, RecordingPolicy, is_validation
 from train.mask_training import TrainConfig, train_mask
 from train.observation import ObservationCodec

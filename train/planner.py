@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pallet_suite.envs.palletize import PalletEnv
+from pallet_suite.envs.palletize import PalletEnv, marginal_action_mask
 from pallet_suite.envs.projection import nearest_feasible
 from pallet_suite.errors import CheckpointError, PalletError
 from pallet_suite.masks.base import MaskProvider
@@ -28,7 +28,6 @@ from pallet_suite.scenario import Scenario
 from train.cell_obs import CellObserver
 from train.cell_planner import CellPolicyPlanner
 from train.checkpoint import CONFIG_FILE, latest_checkpoint, read_json
-from train.envs import marginal_action_mask
 from train.observation import ObservationCodec
 
 

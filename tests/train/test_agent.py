@@ -4,7 +4,8 @@ import numpy as np
 from stable_baselines3.common.distributions import MultiCategoricalDistribution
 
 from train.agent import AgentConfig, build_agent, normalize
-from train.envs import EnvSpec, make_vec_env, marginal_action_mask
+from pallet_suite.envs.palletize import marginal_action_mask
+from train.envs import EnvSpec, make_vec_env
 
 SMALL = AgentConfig(n_steps=16, batch_size=16, n_epochs=1, pallet_dim=16, buffer_dim=8, hidden=16)
 
