@@ -37,6 +37,12 @@ def _paper_dict():
     (lambda d: d.update(orientations="sideways"), "orientations"),
     (lambda d: d["stability"].pop("sink"), "stability.sink"),
     (lambda d: d["boxes"][0].update(size=[6.5, 6, 4]), "boxes[0].size"),
+    (lambda d: d.update(unit=["inch"]), "unit"),
+    (lambda d: d.update(name={"a": 1}), "name"),
+    (lambda d: d.update(orientations=[True]), "orientations"),
+    (lambda d: d.update(buffer_size=10 ** 6), "buffer_size"),
+    (lambda d: d["boxes"][0].update(count=10 ** 9), "limit of 10,000"),
+    (lambda d: d["pallet"].update(length=10 ** 5, width=10 ** 5), "limit of 1,000,000"),
 ])
 def test_invalid_scenarios_name_the_field(mutate, field):
     data = _paper_dict()
@@ -50,3 +56,15 @@ def test_unknown_preset_and_missing_file():
         load_scenario(preset="nope")
     with pytest.raises(ScenarioError, match="not found"):
         load_scenario(path="/nonexistent.yaml")
+
+
+@pytest.mark.parametrize("preset", ["../scenarios/paper", "/etc/passwd", ".hidden", ""])
+def test_a_preset_is_a_bundled_name_not_a_path(preset):
+    with pytest.raises(ScenarioError, match="a preset is a bundled scenario's name"):
+        load_scenario(preset=preset)
+
+
+def test_non_utf8_scenario_is_a_scenario_error(tmp_path):
+    (tmp_path / "s.yaml").write_bytes(b"name: \xff\xfe\n")
+    with pytest.raises(ScenarioError, match="not UTF-8"):
+        load_scenario(path=tmp_path / "s.yaml")
