@@ -85,3 +85,11 @@ def test_stdout_to_stderr_moves_what_c_code_and_python_print(capfd):
     sys.stdout.flush()
     out, err = capfd.readouterr()
     assert out == "the report\n" and "from C" in err and "from Python" in err
+
+
+def test_every_train_flag_is_compared_on_resume():
+    """A flag added to `pallet train` must say how --resume treats it (compared with the run's config, or applied)."""
+    from train.commands.resume import APPLIED, SCENARIO_PARAMS, SETTINGS
+    from train.commands.train import train
+
+    assert {p.name for p in train.params} == set(SETTINGS) | set(SCENARIO_PARAMS) | set(APPLIED)
