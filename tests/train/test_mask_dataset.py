@@ -79,3 +79,28 @@ def test_recording_policy():
     assert not any(RecordingPolicy(0.0).should_record(False, rng) for _ in range(50))
     with pytest.raises(PalletError):
         RecordingPolicy(1.5)
+
+
+def test_recording_schedule_thins_ordinary_steps_once_iou_is_flat():
+    policy = RecordingPolicy(patience=2, min_fraction=0.25)
+    assert [policy.fraction(s) for s in (0, 1, 2, 3, 4, 6, 100)] == [1, 1, 0.5, 0.5, 0.25, 0.25, 0.25]
+    rng = np.random.default_rng(0)
+    assert all(policy.keep(True, 100, rng) for _ in range(50))  # failed endings are always labelled
+    assert 0.2 < np.mean([policy.keep(False, 100, rng) for _ in range(4000)]) < 0.3
+    assert all(policy.keep(False, 0, rng) for _ in range(50))
+    with pytest.raises(PalletError):
+        RecordingPolicy(min_fraction=0.0)
+
+
+def test_sparse_records_keep_their_labelled_cells_through_save_and_load(quick, records, tmp_path):
+    import dataclasses
+
+    labelled = np.zeros(quick.grid_shape[:2], dtype=bool)
+    labelled[:3] = True
+    dataset = MaskDataset(quick, capacity=8)
+    dataset.extend([dataclasses.replace(records[0], labelled=labelled), records[1],
+                    dataclasses.replace(records[2], labelled=np.ones_like(labelled))])
+    dataset.save(tmp_path / "buffer.npz")
+    sparse, full, all_cells = MaskDataset.load(tmp_path / "buffer.npz", quick).records()
+    assert np.array_equal(sparse.labelled, labelled) and not sparse.full
+    assert full.labelled is None and all_cells.labelled is None  # every cell labelled: a full map

@@ -158,3 +158,26 @@ def test_cell_network_learns_where_physics_decides(quick):
     result = train_mask(model, dataset, 6, TrainConfig(batch_size=16, lr=1e-2, patience=6), encoding, progress=False)
     assert result.best.iou > before["iou"] and result.best.iou > 0.9
     assert 0.0 <= result.best.physics_fpr < 0.2
+
+
+def test_sparse_records_are_scored_and_trained_on_their_labelled_cells_only(quick):
+    """A sparse record's open cells carry no loss and no score: flipping their labels changes nothing."""
+    import dataclasses
+
+    records = geometric_records(quick, 10, seed=4)
+    rng = np.random.default_rng(0)
+    sparse = [dataclasses.replace(r, labelled=rng.random(r.label.shape) < 0.3) for r in records]
+    flipped = [dataclasses.replace(r, label=np.where(r.labelled, r.label, ~r.label)) for r in sparse]
+    encoding = Encoding.for_scenario(quick)
+    model = new_model(encoding, seed=2)
+    assert evaluate(model, encoding, sparse) == evaluate(model, encoding, flipped)
+    assert evaluate(model, encoding, sparse) != evaluate(model, encoding, records)
+    weights = []
+    for data in (sparse, flipped):
+        dataset = MaskDataset(quick)
+        dataset.extend(data)
+        trained = new_model(encoding, seed=2)
+        train_mask(trained, dataset, 1, TrainConfig(batch_size=4, augment=False), encoding, progress=False)
+        weights.append(trained.state_dict())
+    for name, value in weights[0].items():
+        assert torch.equal(value, weights[1][name]), name
