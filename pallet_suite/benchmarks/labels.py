@@ -16,9 +16,24 @@ from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.farm import LabelFarm
 from pallet_suite.labelling.labeller import Labeller
 from pallet_suite.labelling.states import mid_episode_queries
+from pallet_suite.physics.piles import staggered_pile
 from pallet_suite.scenario import load_scenario
 
 DEFAULT_MAPS = 8
+PILE_SIZES = (10, 20, 40, 64)
+
+
+def pile_size_seconds(scenario) -> dict[str, float]:
+    """CPU seconds of one full physics map of a soft 6x6x4 box on staggered piles of that box, per pile size."""
+    box = next(b for b in scenario.box_types if b.size == (6, 6, 4))
+    labeller = Labeller.for_scenario(scenario)
+    seconds = {}
+    for boxes in PILE_SIZES:
+        state = staggered_pile(scenario, box, boxes)
+        start = time.process_time()
+        labeller.label(state, box, 0)
+        seconds[f"label_map_s_staggered_{boxes}_boxes"] = time.process_time() - start
+    return seconds
 
 
 def _farm_seconds(scenario, records: list[Record], workers: int) -> float:
@@ -60,7 +75,8 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
         "sims_per_map_median": float(np.median(sims)),
         "fast_equals_plain_fraction": agree / maps,
     }
-    config = {"preset": "paper", "maps": maps, "seed": seed, "boxes_on_pallet_median":
+    metrics.update(pile_size_seconds(scenario))
+    config = {"preset": "paper", "maps": maps, "staggered": "6x6x4 soft boxes, layers one cell apart, same box labelled", "seed": seed, "boxes_on_pallet_median":
               float(np.median([len(q.state.placed) for q in queries])), "draws": 1, "rule": "all",
               "serial": "one process, one core", "farm": "process pool, 1 vs 2 workers, warm", "cpus": os.cpu_count(),
               "load_average_1min_at_start": load,

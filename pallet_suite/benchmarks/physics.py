@@ -3,8 +3,9 @@
 Piles come from seeded random stable play: random boxes and orientations dropped at the lowest
 cells the heuristic mask allows, kept only when the oracle says stable. Each figure is the median
 over `repeats` checks of random heuristic-feasible placements on that pile, one core. The same
-checks run without the affected-set restriction and without early exit, side by side, so the
-gain of each is measured in the same run.
+checks run without the affected-set restriction, without early exit and with the full support
+closure, side by side, so the gain of each is measured in the same run; a repeated check of one
+placement shows what the scene cache saves (compiling is then skipped).
 """
 from __future__ import annotations
 
@@ -59,7 +60,10 @@ def random_stable_piles(scenario: Scenario, sizes: tuple[int, ...], seed: int) -
     return piles
 
 
-def _check_ms(oracle: StabilityOracle, state: PalletState, rng: np.random.Generator, repeats: int) -> float:
+def _check_ms(oracle: StabilityOracle, state: PalletState, rng: np.random.Generator, repeats: int,
+              again: bool = False) -> float:
+    """Median ms of one check of a random heuristic-feasible placement; with `again`, of a second check of
+    the same placement (the oracle's scene cache holds its compiled scene: what a planner's repeats cost)."""
     mask, scenario = HeuristicMask(), state.scenario
     times = []
     while len(times) < repeats:
@@ -70,6 +74,8 @@ def _check_ms(oracle: StabilityOracle, state: PalletState, rng: np.random.Genera
             continue
         x, y = feasible[rng.integers(len(feasible))]
         candidate = state.candidate(box, orientation, int(x), int(y))
+        if again:
+            oracle.judge(state, candidate, rng)
         start = time.perf_counter()
         oracle.judge(state, candidate, rng)
         times.append(time.perf_counter() - start)
@@ -86,7 +92,8 @@ def run(repeats: int | None = None, seed: int = 0) -> tuple[dict, dict]:
     variants = {"": StabilityOracle(scenario),
                 "_simulate_all": StabilityOracle(scenario, simulate_all=True),
                 "_no_early_exit": StabilityOracle(scenario, SettleConfig(early_exit=False)),
-                "_naive": StabilityOracle(scenario, SettleConfig(early_exit=False), simulate_all=True)}
+                "_naive": StabilityOracle(scenario, SettleConfig(early_exit=False), simulate_all=True),
+                "_support_rule": StabilityOracle(scenario, reach="support")}
     metrics: dict[str, float | None] = {}
     for size in PILE_SIZES:
         for suffix, oracle in variants.items():
@@ -95,7 +102,12 @@ def run(repeats: int | None = None, seed: int = 0) -> tuple[dict, dict]:
             key = f"check_ms_median_{size}_boxes{suffix}"
             metrics[key] = (round(_check_ms(oracle, piles[size], np.random.default_rng(seed + size), repeats), 3)
                             if size in piles else None)
+    for size in (20, max(piles)):
+        metrics[f"check_ms_median_{size}_boxes_cached_scene"] = round(
+            _check_ms(StabilityOracle(scenario), piles[size], np.random.default_rng(seed + size), repeats, again=True), 3)
     config = {"preset": "paper", "repeats": repeats, "seed": seed, "pile_seed": pile_seed, "cores": 1,
               "largest_pile_reached": max(piles),
-              "variants": "_simulate_all: every box free; _no_early_exit: full 1 s settle; _naive: both"}
+              "variants": "_simulate_all: every box free; _no_early_exit: full 1 s settle; _naive: both; "
+                          "_support_rule: the full support closure (the affected set before the load rule); "
+                          "_cached_scene: the same placement checked a second time (compiled scene reused)"}
     return metrics, config
