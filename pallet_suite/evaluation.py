@@ -8,6 +8,7 @@ normal interval (mean +- 1.96 standard errors), under `<key>_ci95` as [low, high
 from __future__ import annotations
 
 import math
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Iterator
 
@@ -65,6 +66,8 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(scenario: Scenario, planner: Planner, mask: str, env_kwargs: dict) -> None:
+    if "torch" in sys.modules:  # a learned planner: one thread per episode process (the processes are the parallelism)
+        sys.modules["torch"].set_num_threads(1)
     _WORKER.update(scenario=scenario, planner=planner, mask=mask, env_kwargs=env_kwargs)
 
 

@@ -14,7 +14,7 @@ from pallet_suite.commands.options import execution_noise_option, scenario_optio
 @click.option("--steps", required=True, type=click.IntRange(1), help="Total env steps (the target when resuming).")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Run folder (config, logs, checkpoints).")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint.")
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0))
 @click.option("--mask", "mask_name", default="online", show_default=True,
               type=click.Choice(["online", "heuristic", "none", "physics"]),
               help="online: learned inside the loop (the paper); physics: the oracle, an upper bound.")
@@ -55,11 +55,13 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     """Train a planner; on --resume the settings come from the run folder and only --steps applies."""
     import torch
 
+    from pallet_suite.commands.paths import output_folder
     from train.agent import AgentConfig
     from train.online_mask import OnlineMaskConfig
     from train.run import RunConfig, TrainingRun
     from train.warm_start import WarmStartConfig
 
+    output_folder(out, "--out")
     torch.set_num_threads(1)
     agent = (AgentConfig.fine_tuning(n_steps, envs) if policy == "cells" else
              AgentConfig(n_steps=n_steps, batch_size=min(128, n_steps * envs)))
