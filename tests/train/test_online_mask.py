@@ -204,3 +204,15 @@ def test_kill_during_labelling_then_resume_loses_and_repeats_nothing(quick, tmp_
         cells = None if record.full else record.labelled
         expected = labeller.label(query.state, query.box, query.orientation, query.seed, cells=cells).feasible
         assert np.array_equal(record.label, expected)
+
+
+def test_observer_batches_the_cell_mask_like_the_provider(quick):
+    """A planner's observation with the learned mask equals the provider's map, option by option."""
+    from train.cell_obs import CellObserver, option_rows
+
+    env = _played_env(quick, steps=3)
+    provider = make_learned_mask(quick, seed=7)
+    obs = CellObserver(quick, provider).observe(env.state, env.sequence.buffer)
+    for k, (row, _, index, box) in enumerate(option_rows(quick, env.sequence.buffer)):
+        expected = provider.feasible(env.state, box, quick.orientations[index])
+        np.testing.assert_array_equal(obs["allowed"][k] > 0.5, expected)
