@@ -44,10 +44,11 @@ def test_bundled_checkpoint_evaluates_with_its_own_learned_mask_in_parallel():
 
     def table(workers):
         out = subprocess.run([sys.executable, "-m", "pallet_suite.cli", "eval", "--checkpoint", "assets/checkpoints/real",
-                              "--preset", "real", "--episodes", "2", "--workers", str(workers), "--json"],
+                              "--preset", "real", "--episodes", "4", "--workers", str(workers), "--json"],
                              capture_output=True, text=True, timeout=240, check=True).stdout
         return json.loads(out)
 
     serial, parallel = table(1), table(2)
     assert serial == parallel
-    assert serial["infeasible_rate"] < 1.0 and serial["space_utilization"] > 0.2
+    # past the floor layer (four 12 x 12 x 8 boxes fill at most 0.4): the learned mask allows the second
+    assert serial["infeasible_rate"] < 1.0 and serial["space_utilization"] > 0.5
