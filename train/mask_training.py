@@ -19,6 +19,7 @@ each time if it passes one.
 from __future__ import annotations
 
 import copy
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -193,9 +194,10 @@ def evaluate(model: MaskNet, encoding: MaskEncoding, records: Sequence[Record], 
             physics_fn += int((~pred & truth & hard).sum())
             physics_pos += int((truth & hard).sum())
     return {"loss": loss_sum / max(len(records), 1),
-            "iou": tp / (tp + fp + fn) if tp + fp + fn else 1.0,
-            "precision": tp / (tp + fp) if tp + fp else 1.0,
-            "recall": tp / (tp + fn) if tp + fn else 1.0,
+            # undefined, not perfect, when the validation maps allow no cell at all (or nothing is predicted)
+            "iou": tp / (tp + fp + fn) if tp + fn else float("nan"),
+            "precision": tp / (tp + fp) if tp + fp else float("nan"),
+            "recall": tp / (tp + fn) if tp + fn else float("nan"),
             "physics_fpr": physics_fp / physics_neg if physics_neg else 0.0,
             "physics_fnr": physics_fn / physics_pos if physics_pos else 0.0}
 
@@ -224,7 +226,7 @@ def train_mask(model: MaskNet, dataset: MaskDataset, epochs: int, config: TrainC
                                                    pct_start=min(0.3, 1.0 / epochs))
     rng = np.random.default_rng(config.seed)
     result = TrainResult()
-    best_state, best_iou, stale = None, -1.0, 0
+    best_state, best_iou, stale = None, -np.inf, 0
     bar = tqdm(total=epochs * steps, desc="mask training", unit="batch", disable=not progress)
     for epoch in range(1, epochs + 1):
         started = time.perf_counter()
@@ -259,8 +261,9 @@ def train_mask(model: MaskNet, dataset: MaskDataset, epochs: int, config: TrainC
                       f"physics-cell FPR {metrics.physics_fpr:.4f}")
         if on_epoch is not None:
             on_epoch(metrics)
-        if metrics.iou > best_iou + config.min_delta or best_state is None:
-            best_iou, stale, result.best = metrics.iou, 0, metrics
+        score = metrics.iou if math.isfinite(metrics.iou) else -metrics.val_loss  # no positives: by loss
+        if score > best_iou + config.min_delta or best_state is None:
+            best_iou, stale, result.best = score, 0, metrics
             best_state = copy.deepcopy(model.state_dict())
             if checkpoint is not None:
                 save_checkpoint(checkpoint, model, encoding, extra={"metrics": asdict(metrics)})

@@ -348,6 +348,8 @@ class OnlineMask:
 
     def _track(self, iou: float) -> None:
         """Count updates since validation IoU last rose by the recording policy's `min_gain`."""
+        if not math.isfinite(iou):
+            return
         if self.best_iou is None or iou > self.best_iou + self.recording.min_gain:
             self.best_iou, self.stale = iou, 0
         else:

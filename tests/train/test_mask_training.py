@@ -170,8 +170,9 @@ def test_sparse_records_are_scored_and_trained_on_their_labelled_cells_only(quic
     flipped = [dataclasses.replace(r, label=np.where(r.labelled, r.label, ~r.label)) for r in sparse]
     encoding = Encoding.for_scenario(quick)
     model = new_model(encoding, seed=2)
-    assert evaluate(model, encoding, sparse) == evaluate(model, encoding, flipped)
-    assert evaluate(model, encoding, sparse) != evaluate(model, encoding, records)
+    same = [evaluate(model, encoding, data) for data in (sparse, flipped, records)]
+    assert all(np.isclose(same[0][k], same[1][k], equal_nan=True) for k in same[0])
+    assert not all(np.isclose(same[0][k], same[2][k], equal_nan=True) for k in same[0])
     weights = []
     for data in (sparse, flipped):
         dataset = MaskDataset(quick)
@@ -181,3 +182,13 @@ def test_sparse_records_are_scored_and_trained_on_their_labelled_cells_only(quic
         weights.append(trained.state_dict())
     for name, value in weights[0].items():
         assert torch.equal(value, weights[1][name]), name
+
+
+def test_scores_are_undefined_not_perfect_without_positives(quick):
+    """Validation maps that allow no cell give NaN IoU/recall, never a reassuring 1.0."""
+    records = [Record(r.index, r.query, np.zeros_like(r.label)) for r in geometric_records(quick, 4)]
+    model = new_model(Encoding.for_scenario(quick))
+    with torch.no_grad():
+        model.head.bias.fill_(-50.0)  # predicts nothing either
+    scores = evaluate(model, Encoding.for_scenario(quick), records)
+    assert np.isnan(scores["iou"]) and np.isnan(scores["recall"]) and np.isnan(scores["precision"])

@@ -116,7 +116,8 @@ def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
                                                                        query.seed).feasible)
     finally:
         online.close()
-    assert metrics.labelled == 12 and metrics.dataset == 12 and 0.0 <= metrics.iou <= 1.0
+    assert metrics.labelled == 12 and metrics.dataset == 12
+    assert np.isnan(metrics.iou) or 0.0 <= metrics.iou <= 1.0  # NaN: the validation maps allow no cell
     assert any(not torch.equal(a, b) for a, b in zip(before, online.model.parameters()))
     online.save(tmp_path)
     again = OnlineMask(quick, online.config, seed=9)
