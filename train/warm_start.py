@@ -173,7 +173,7 @@ def clone(policy: CellPolicy, demos: Demonstrations, config: WarmStartConfig, se
             loss_sum += loss.item() * len(index)
             match += float((logits.argmax(dim=1) == targets[index]).sum())
             bar.update()
-            bar.set_postfix(loss=f"{float(loss):.3f}")
+            bar.set_postfix(loss=f"{loss.item():.3f}")
     bar.close()
     policy.set_training_mode(False)
     seen = steps * config.batch_size if len(demos) >= config.batch_size else len(demos)
