@@ -36,7 +36,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from pallet_suite.atomic import atomic_write
 from pallet_suite.errors import CheckpointError, PalletError
 from train.cell_policy import CellPolicy
-from train.checkpoint import LEGACY_POLICY_FILE, NORMALIZER_FILE, POLICY_FILE
+from train.checkpoint import NORMALIZER_FILE, POLICY_FILE, refuse_legacy
 from train.checkpoint import POLICY_OPTIMIZER_FILE as OPTIMIZER_FILE
 from train.features import PalletFeatures
 
@@ -130,12 +130,6 @@ def build_policy(observation_space: gym.spaces.Dict, action_space: gym.spaces.Mu
     return policy_class(observation_space, action_space, lambda _: config.learning_rate, **policy_kwargs)
 
 
-def _refuse_legacy(folder: Path) -> None:
-    if (folder / LEGACY_POLICY_FILE).is_file() and not (folder / POLICY_FILE).is_file():
-        raise CheckpointError(f"{folder}: a pickled {LEGACY_POLICY_FILE} from an older pallet_suite; it is not "
-                              f"loaded, since unpickling can run code (retrain the planner with this version)")
-
-
 def _load_state(path: Path) -> dict:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
@@ -147,7 +141,7 @@ def _load_state(path: Path) -> dict:
 def load_policy_weights(module: torch.nn.Module, folder: str | Path) -> None:
     """Load `policy.pt` from a checkpoint folder into a freshly built policy; CheckpointError if unusable."""
     folder = Path(folder)
-    _refuse_legacy(folder)
+    refuse_legacy(folder)
     path = folder / POLICY_FILE
     if not path.is_file():
         raise CheckpointError(f"policy weights not found: {path}")

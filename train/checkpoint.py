@@ -73,6 +73,13 @@ def save_checkpoint(run_dir: Path, timesteps: int, fill: Callable[[Path], None],
     return final
 
 
+def refuse_legacy(folder: Path) -> None:
+    """CheckpointError for a folder written by an older version: its policy is a pickle, never loaded."""
+    if (folder / LEGACY_POLICY_FILE).is_file() and not (folder / POLICY_FILE).is_file():
+        raise CheckpointError(f"{folder}: a pickled {LEGACY_POLICY_FILE} from an older pallet_suite; it is not "
+                              f"loaded, since unpickling can run code (retrain the planner with this version)")
+
+
 def latest_checkpoint(path: str | Path) -> Path:
     """The checkpoint folder a run folder points at, or `path` itself if it is a checkpoint folder."""
     path = Path(path)
@@ -83,14 +90,13 @@ def latest_checkpoint(path: str | Path) -> Path:
             raise CheckpointError(f"{path / LATEST_FILE}: must be {{\"checkpoint\": \"ckpt-...\"}} naming a "
                                   f"folder beside it, got {entry!r}")
         folder = path / name
+        refuse_legacy(folder)
         if not (folder / POLICY_FILE).is_file():
             raise CheckpointError(f"{path}: latest.json points at a missing checkpoint {folder.name}")
         return folder
     if (path / POLICY_FILE).is_file():
         return path
-    if (path / LEGACY_POLICY_FILE).is_file():
-        raise CheckpointError(f"{path}: a pickled {LEGACY_POLICY_FILE} from an older pallet_suite; it is not loaded, "
-                              f"since unpickling can run code (retrain the planner with this version)")
+    refuse_legacy(path)
     raise CheckpointError(f"no trained planner at {path} (needs {LATEST_FILE} or {POLICY_FILE})")
 
 

@@ -16,6 +16,7 @@ and predictions agree on them by construction.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -85,7 +86,7 @@ class CellEncoding:
     def for_scenario(cls, scenario: Scenario) -> "CellEncoding":
         return cls(scenario.grid_shape, scenario)
 
-    @property
+    @cached_property
     def encoder(self) -> OptionEncoder:
         return OptionEncoder(self.scenario)
 

@@ -6,16 +6,7 @@ import torch
 from pallet_suite.cells import CHANNELS, MASK_CHANNELS, NAMES, OptionEncoder
 from pallet_suite.masks.cellnet import CellEncoding, CellMaskNet, decided
 from pallet_suite.masks.learned import make_learned_mask
-from pallet_suite.pallet import PalletState
-from tests.conftest import HARD6, SOFT4, SOFT6
-
-
-@pytest.fixture()
-def pile(paper):
-    state = PalletState(paper)
-    state.place(SOFT6, 0, 0, 0)
-    state.place(HARD6, 0, 6, 0)
-    return state
+from tests.conftest import HARD6, SOFT4
 
 
 def test_option_channels_describe_the_support(paper, pile):

@@ -13,14 +13,6 @@ from pallet_suite.pallet import PalletState
 from tests.conftest import HARD6, SOFT4, SOFT6
 
 
-@pytest.fixture()
-def pile(paper):
-    state = PalletState(paper)
-    state.place(SOFT6, 0, 0, 0)
-    state.place(HARD6, 0, 6, 0)
-    return state
-
-
 def test_encoding_channels(paper, pile):
     encoding = Encoding.for_scenario(paper)
     x, fits = encoding.encode(pile, SOFT4, 0)
