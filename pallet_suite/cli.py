@@ -21,7 +21,9 @@ from pallet_suite.errors import PalletError
 COMMANDS: dict[str, str] = {
     "simulate": "pallet_suite.commands.simulate:simulate",
     "mask": "pallet_suite.commands.mask:mask",
+    "states": "pallet_suite.commands.states:states",
     "label": "pallet_suite.commands.label:label",
+    "label-audit": "pallet_suite.commands.label_audit:label_audit",
     "eval": "pallet_suite.commands.evaluate:evaluate",
     "demo": "pallet_suite.commands.demo:demo",
     "deploy": "pallet_suite.commands.deploy:deploy",

@@ -20,11 +20,7 @@ CLI_MODULES = ("pallet_suite.cli", "pallet_suite.commands", "train.commands")
 # Which layers each layer may import from (besides itself).
 ALLOWED = {"pallet_suite": set(), "train": {"pallet_suite"}, "hardware": {"pallet_suite"},
            "cli": {"pallet_suite", "train", "hardware"}}
-# Known violations, to be removed (issue 15): the click commands hiding in the labelling modules
-# (`labelling/states.py`, `labelling/validation.py`) import the CLI's option helpers, which closes the
-# cycle core -> cli -> train -> core. They belong in pallet_suite/commands/.
-KNOWN = {("pallet_suite.labelling.states", "pallet_suite.commands.options"),
-         ("pallet_suite.labelling.validation", "pallet_suite.commands.options")}
+
 
 
 class Import(NamedTuple):
@@ -83,8 +79,7 @@ def test_core_modules_do_not_import_train_or_hardware_at_module_level():
 def test_imports_only_point_down_the_layers():
     crossing = [i for i in project_imports() if layer(i.target) != layer(i.module)
                 and layer(i.target) not in ALLOWED[layer(i.module)]]
-    new = [i for i in crossing if (i.module, i.target) not in KNOWN]
-    assert not new, "imports against the layers:\n" + "\n".join(map(str, new))
+    assert not crossing, "imports against the layers:\n" + "\n".join(map(str, crossing))
 
 
 def test_importing_pallet_suite_pulls_neither_torch_nor_robosuite():

@@ -7,6 +7,7 @@ box through the stability oracle with the scenario's noise and keeps it only if 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterator
 
 import numpy as np
 
@@ -57,44 +58,24 @@ def random_play(scenario: Scenario, placements: int, rng: np.random.Generator,
     return state, sequence
 
 
-def mid_episode_queries(scenario: Scenario, count: int, seed: int = 0,
-                        oracle: StabilityOracle | None = None) -> list[Query]:
-    """`count` queries from random play stopped between a quarter and three quarters of the boxes.
+def iter_mid_episode_queries(scenario: Scenario, count: int, seed: int = 0,
+                             oracle: StabilityOracle | None = None) -> Iterator[Query]:
+    """`count` queries from random play stopped between a quarter and three quarters of the boxes, one at a time.
 
-    The query box is one still in the buffer, in a random allowed orientation.
+    The query box is one still in the buffer, in a random allowed orientation. A generator, so a
+    caller can show progress: each query costs a random-play episode through the oracle.
     """
     rng = np.random.default_rng(seed)
+    oracle = oracle or StabilityOracle(scenario)
     total = len(scenario.boxes)
-    queries = []
     for _ in range(count):
         state, sequence = random_play(scenario, int(rng.integers(total // 4, 3 * total // 4 + 1)), rng, oracle)
         boxes = [b for b in sequence.buffer if b is not None] or scenario.box_types
-        queries.append(Query(state, boxes[int(rng.integers(len(boxes)))], int(rng.choice(scenario.orientations)),
-                             int(rng.integers(2 ** 31))))
-    return queries
+        yield Query(state, boxes[int(rng.integers(len(boxes)))], int(rng.choice(scenario.orientations)),
+                    int(rng.integers(2 ** 31)))
 
 
-def main(argv: list[str] | None = None) -> None:
-    """`python -m pallet_suite.labelling.states OUT --preset paper --states 100`: random-play states to label."""
-    import click
-
-    from pallet_suite.commands.options import scenario_options
-
-    @click.command()
-    @click.argument("out", type=click.Path(dir_okay=False))
-    @scenario_options(default="paper")
-    @click.option("--states", default=100, show_default=True, type=click.IntRange(1))
-    @click.option("--seed", default=0, show_default=True, type=int)
-    def command(out: str, scenario: Scenario, states: int, seed: int) -> None:
-        """Write STATES unlabelled mid-episode random-play queries to the shard file OUT."""
-        from pallet_suite.labelling.dataset import Record, write_shard
-
-        queries = mid_episode_queries(scenario, states, seed)
-        write_shard(out, scenario, [Record(i, q) for i, q in enumerate(queries)])
-        click.echo(f"wrote {states} states to {out}; label them with `pallet label {out} LABELS`")
-
-    command.main(args=argv, standalone_mode=True)
-
-
-if __name__ == "__main__":
-    main()
+def mid_episode_queries(scenario: Scenario, count: int, seed: int = 0,
+                        oracle: StabilityOracle | None = None) -> list[Query]:
+    """The list of `iter_mid_episode_queries`."""
+    return list(iter_mid_episode_queries(scenario, count, seed, oracle))

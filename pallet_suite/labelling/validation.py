@@ -5,11 +5,10 @@
 2. Heuristic vs physics: Zhao et al.'s support rule against the physics labels, as IoU, precision
    and recall of the feasible set, and whether the heuristic's set lies inside the physics one.
 
-    python -m pallet_suite.labelling.validation --preset paper --states 50 --json
+From the command line: `pallet label-audit --preset paper --states 50 --json`.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,34 +81,3 @@ def study(scenario: Scenario, states: int, seed: int = 0, cells_per_map: int = 1
             "shortcuts": {name: {"sampled": d.sampled, "disagree": d.disagree, "rate": d.rate}
                           for name, d in shortcut.items()},
             "heuristic_vs_physics": heuristic_vs_physics(queries, Labeller(oracle))}
-
-
-def main(argv: list[str] | None = None) -> None:
-    import click
-
-    from pallet_suite.commands.options import scenario_options
-
-    @click.command()
-    @scenario_options(default="paper")
-    @click.option("--states", default=50, show_default=True, type=click.IntRange(1))
-    @click.option("--cells-per-map", default=10, show_default=True, type=click.IntRange(1))
-    @click.option("--seed", default=0, show_default=True, type=int)
-    @click.option("--json", "as_json", is_flag=True)
-    def command(scenario, states: int, cells_per_map: int, seed: int, as_json: bool) -> None:
-        """Shortcut disagreement and heuristic-vs-physics agreement on random-play states."""
-        result = study(scenario, states, seed, cells_per_map)
-        if as_json:
-            click.echo(json.dumps(result, indent=2))
-            return
-        for name, d in result["shortcuts"].items():
-            click.echo(f"shortcut {name:12s} disagrees with simulation on {d['disagree']}/{d['sampled']} cells "
-                       f"({100 * d['rate']:.1f} %)")
-        h = result["heuristic_vs_physics"]
-        click.echo(f"heuristic vs physics: IoU {h['iou']:.3f}  precision {h['precision']:.3f}  recall {h['recall']:.3f}"
-                   f"  heuristic a subset of physics in {100 * h['subset_maps']:.0f} % of {int(h['maps'])} maps")
-
-    command.main(args=argv, standalone_mode=True)
-
-
-if __name__ == "__main__":
-    main()

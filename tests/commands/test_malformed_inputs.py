@@ -223,6 +223,20 @@ CASES = [
     Case("label", "shard offsets too short", lambda d: ["label", label_shard(d, "offsets"), str(d / "out")]),
     Case("label", "output is a file", lambda d: ["label", label_shard(d, "none"), a_file(d)]),
     Case("label", "negative seed", lambda d: ["label", label_shard(d, "none"), str(d / "out"), "--seed", "-1"]),
+    # states
+    Case("states", "out is not npz", lambda d: ["states", str(d / "s.txt"), "--preset", "quick"]),
+    Case("states", "out in a file", lambda d: ["states", a_file(d) + "/s.npz", "--preset", "quick"]),
+    Case("states", "out is a folder", lambda d: ["states", str(d), "--preset", "quick"]),
+    Case("states", "zero states", lambda d: ["states", str(d / "s.npz"), "--preset", "quick", "--states", "0"]),
+    Case("states", "negative seed", lambda d: ["states", str(d / "s.npz"), "--preset", "quick", "--seed", "-1"]),
+    Case("states", "non-UTF-8 scenario", lambda d: ["states", str(d / "s.npz"), "--scenario", scenario(d, NON_UTF8)]),
+    Case("states", "a billion boxes", lambda d: ["states", str(d / "s.npz"), "--scenario", scenario(d, HUGE_COUNT)]),
+    # label-audit
+    Case("label-audit", "zero states", lambda d: ["label-audit", "--preset", "quick", "--states", "0"]),
+    Case("label-audit", "zero cells per map", lambda d: ["label-audit", "--preset", "quick", "--cells-per-map", "0"]),
+    Case("label-audit", "negative seed", lambda d: ["label-audit", "--preset", "quick", "--seed", "-1"]),
+    Case("label-audit", "unknown preset", lambda d: ["label-audit", "--preset", "huge"]),
+    Case("label-audit", "wrong-typed scenario", lambda d: ["label-audit", "--scenario", scenario(d, buffer_size="two")]),
     # eval
     Case("eval", "neither planner nor checkpoint", lambda d: ["eval", "--preset", "quick", "--episodes", "1"]),
     Case("eval", "latest.json is a list", lambda d: ["eval", "--checkpoint", run_folder(d, [1]), "--preset", "quick"]),
