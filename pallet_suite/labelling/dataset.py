@@ -9,10 +9,16 @@ map). Files written before those fields existed load with their defaults (no cel
 full maps). Ragged per-record box lists are stored flat with offsets. The scenario travels with every shard as
 JSON, so a shard is self-contained. A shard is first written to a temporary file in the same folder
 and then moved into place with os.replace: a crash leaves either the whole shard or none of it.
+Reading trusts nothing in the file: a truncated or corrupted archive, a missing array, a wrong dtype
+or shape, offsets that do not cover the boxes, or a value out of range is a DatasetError naming the
+file and the fault, never a traceback or a wrongly rebuilt state.
 """
 from __future__ import annotations
 
 import json
+import struct
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator, Sequence
@@ -29,6 +35,22 @@ from pallet_suite.scenario import Scenario, parse_scenario
 SHARD_GLOB = "shard-*.npz"
 FORMAT_VERSION = 2  # 2: query cell, failure flag and labelled cells (version 1 files load as full maps)
 NO_CELL = -1
+MAX_SHARD_BYTES = 2 ** 30  # unpacked; a 64-record shard of the paper preset is about 100 kB
+# name -> (dtype kinds, shape); R: records, B: stored boxes (all records), L x W: the pallet grid.
+ARRAYS: dict[str, tuple[str, tuple]] = {
+    "version": ("iu", ()), "scenario": ("U", ()), "index": ("iu", ("R",)), "offsets": ("iu", ("R+1",)),
+    "box": ("f", ("B", 5)), "box_orientation": ("iu", ("B",)), "box_cell": ("iu", ("B", 3)),
+    "box_pose": ("f", ("B", POSE_WIDTH)), "query_box": ("f", ("R", 5)), "query_orientation": ("iu", ("R",)),
+    "seed": ("iu", ("R",)),
+}
+OPTIONAL_ARRAYS: dict[str, tuple[str, tuple]] = {  # absent from version-1 files, or when not every record has one
+    "query_cell": ("iu", ("R", 2)), "query_failed": ("b", ("R",)),
+    "label": ("b", ("R", "L", "W")), "labelled": ("b", ("R", "L", "W")),
+}
+KIND_NAMES = {"i": "signed integer", "u": "unsigned integer", "f": "float", "b": "bool", "U": "text"}
+# What zipfile, zlib and numpy raise on a truncated, corrupted or foreign file.
+UNREADABLE = (OSError, ValueError, EOFError, KeyError, MemoryError, NotImplementedError, struct.error,
+              zipfile.BadZipFile, zlib.error)
 
 
 class DatasetError(PalletError):
@@ -109,22 +131,79 @@ def write_shard(path: str | Path, scenario: Scenario, records: Sequence[Record])
     return atomic_write(path, lambda handle: np.savez_compressed(handle, **arrays), suffix=".npz")
 
 
-def read_shard(path: str | Path, scenario: Scenario | None = None) -> tuple[Scenario, list[Record]]:
-    """Records of one shard and its scenario; DatasetError if unreadable or not this scenario."""
-    path = Path(path)
+def _load_arrays(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the npz at `path`; DatasetError naming the file if it is not a readable npz or too large."""
     try:
+        with zipfile.ZipFile(path) as archive:
+            size = sum(info.file_size for info in archive.infolist())
+        if size > MAX_SHARD_BYTES:
+            raise DatasetError(f"{path}: {size} bytes unpacked, over the label shard limit of {MAX_SHARD_BYTES}")
         with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise DatasetError(f"{path}: not a readable label shard ({exc})") from None
-    missing = {"version", "scenario", "index", "offsets", "box", "box_orientation", "box_cell", "box_pose",
-               "query_box", "query_orientation", "seed"} - set(arrays)
+            return {name: data[name] for name in data.files}
+    except UNREADABLE as exc:
+        detail = " ".join(str(exc).split())[:200]
+        raise DatasetError(f"{path}: not a readable label shard ({type(exc).__name__}: {detail})") from None
+
+
+def _check_dtypes(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """DatasetError naming the file and the array unless every array is there with its dtype and dimensions."""
+    missing = set(ARRAYS) - set(arrays)
     if missing:
         raise DatasetError(f"{path}: not a label shard (missing {', '.join(sorted(missing))})")
-    stored = parse_scenario(json.loads(str(arrays["scenario"])), source=str(path))
-    if scenario is not None and stored.to_dict() != scenario.to_dict():
-        raise DatasetError(f"{path}: recorded with scenario '{stored.name}', which differs from '{scenario.name}'")
-    scenario = scenario or stored
+    for name, (kinds, shape) in {**ARRAYS, **OPTIONAL_ARRAYS}.items():
+        array = arrays.get(name)
+        if array is not None and (array.dtype.kind not in kinds or array.ndim != len(shape)):
+            raise DatasetError(f"{path}: damaged label shard: '{name}' is a {array.ndim}-d {array.dtype} array, "
+                               f"expected {len(shape)}-d {' or '.join(KIND_NAMES[k] for k in kinds)}")
+
+
+def _check_shapes(path: Path, arrays: dict[str, np.ndarray], grid: tuple[int, int]) -> None:
+    """DatasetError naming the file and the array unless the shapes agree and the box offsets are consistent."""
+    records, boxes = len(arrays["index"]), len(arrays["box"])
+    sizes = {"R": records, "R+1": records + 1, "B": boxes, "L": grid[0], "W": grid[1]}
+    for name, (_, shape) in {**ARRAYS, **OPTIONAL_ARRAYS}.items():
+        expected = tuple(sizes.get(d, d) for d in shape)
+        if name in arrays and arrays[name].shape != expected:
+            raise DatasetError(f"{path}: damaged label shard: '{name}' has shape {list(arrays[name].shape)}, "
+                               f"expected {list(expected)} for {records} records of {boxes} boxes")
+    offsets = arrays["offsets"]
+    if offsets[0] != 0 or offsets[-1] != boxes or np.any(np.diff(offsets) < 0):
+        raise DatasetError(f"{path}: damaged label shard: box offsets must rise from 0 to {boxes}, "
+                           f"got {offsets.tolist()[:8]}")
+
+
+def _check_values(path: Path, arrays: dict[str, np.ndarray], scenario: Scenario) -> None:
+    """DatasetError naming the file unless indices, seeds, orientations, cells and poses are in range."""
+    index, grid = arrays["index"], np.array(scenario.grid_shape[:2])
+    cells = arrays.get("query_cell")
+    problems = {
+        "record indices repeat": len(np.unique(index)) != len(index),
+        "a noise seed is negative": bool(np.any(arrays["seed"] < 0)),
+        f"a query orientation is not one of the scenario's {list(scenario.orientations)}":
+            not np.isin(arrays["query_orientation"], scenario.orientations).all(),
+        "a query cell is off the pallet": cells is not None and not np.all(
+            np.all(cells == NO_CELL, axis=1) | np.all((cells >= 0) & (cells < grid), axis=1)),
+        "a box pose is not finite": not np.isfinite(arrays["box_pose"]).all(),
+        "a box cell is below the pallet": bool(np.any(arrays["box_cell"] < 0)),
+    }
+    wrong = [problem for problem, found in problems.items() if found]
+    if wrong:
+        raise DatasetError(f"{path}: damaged label shard: {'; '.join(wrong)}")
+
+
+def _stored_scenario(path: Path, arrays: dict[str, np.ndarray]) -> Scenario:
+    """The scenario a shard carries; DatasetError naming the file if it is not valid JSON or no scenario."""
+    version = int(arrays["version"])
+    if not 1 <= version <= FORMAT_VERSION:
+        raise DatasetError(f"{path}: label shard format {version}, this version reads 1 to {FORMAT_VERSION}")
+    try:
+        return parse_scenario(json.loads(str(arrays["scenario"])), source=str(path))
+    except (ValueError, RecursionError) as exc:
+        raise DatasetError(f"{path}: the shard's scenario is invalid ({' '.join(str(exc).split())[:200]})") from None
+
+
+def _records(path: Path, arrays: dict[str, np.ndarray], scenario: Scenario) -> list[Record]:
+    """The checked arrays as Records; a stored box that does not fit the scenario is a DatasetError naming it."""
     offsets, labels, labelled = arrays["offsets"], arrays.get("label"), arrays.get("labelled")
     count = len(arrays["index"])
     cells = arrays.get("query_cell", np.full((count, 2), NO_CELL))
@@ -132,14 +211,36 @@ def read_shard(path: str | Path, scenario: Scenario | None = None) -> tuple[Scen
     records = []
     for r, index in enumerate(arrays["index"]):
         rows = slice(offsets[r], offsets[r + 1])
-        state = rebuild_state(scenario, arrays["box"][rows], arrays["box_orientation"][rows],
-                              arrays["box_cell"][rows], arrays["box_pose"][rows])
+        try:
+            state = rebuild_state(scenario, arrays["box"][rows], arrays["box_orientation"][rows],
+                                  arrays["box_cell"][rows], arrays["box_pose"][rows])
+            box = _box_from_row(arrays["query_box"][r])
+        except PalletError as exc:
+            raise DatasetError(f"{path}: record {int(index)}: {exc}") from None
         cell = None if cells[r][0] == NO_CELL else (int(cells[r][0]), int(cells[r][1]))
-        query = Query(state, _box_from_row(arrays["query_box"][r]), int(arrays["query_orientation"][r]),
-                      int(arrays["seed"][r]), cell, bool(failed[r]))
+        query = Query(state, box, int(arrays["query_orientation"][r]), int(arrays["seed"][r]), cell, bool(failed[r]))
         known = None if labelled is None or labelled[r].all() else labelled[r]
         records.append(Record(int(index), query, None if labels is None else labels[r], known))
-    return scenario, records
+    return records
+
+
+def read_shard(path: str | Path, scenario: Scenario | None = None) -> tuple[Scenario, list[Record]]:
+    """Records of one shard and its scenario.
+
+    DatasetError, naming the file and what is wrong, if it is unreadable (truncated, corrupted, not
+    an npz), lacks an array, holds one of the wrong dtype or shape, has offsets that do not match
+    its boxes, values out of range, or was recorded with another scenario than `scenario`.
+    """
+    path = Path(path)
+    arrays = _load_arrays(path)
+    _check_dtypes(path, arrays)
+    stored = _stored_scenario(path, arrays)
+    if scenario is not None and stored.to_dict() != scenario.to_dict():
+        raise DatasetError(f"{path}: recorded with scenario '{stored.name}', which differs from '{scenario.name}'")
+    scenario = scenario or stored
+    _check_shapes(path, arrays, scenario.grid_shape[:2])
+    _check_values(path, arrays, scenario)
+    return scenario, _records(path, arrays, scenario)
 
 
 def shard_paths(source: str | Path) -> list[Path]:
@@ -164,6 +265,14 @@ def read_records(source: str | Path, scenario: Scenario | None = None) -> tuple[
     return scenario, records
 
 
+def _shard_number(path: Path) -> int:
+    """The NNNNN of a folder's shard-NNNNN.npz; DatasetError for another name, which would break the numbering."""
+    number = path.stem.removeprefix("shard-")
+    if not (number.isascii() and number.isdigit()):
+        raise DatasetError(f"{path}: a shard of a label folder is named shard-NNNNN.npz")
+    return int(number)
+
+
 class ShardWriter:
     """Appends records to a dataset folder, one atomic shard per `shard_size` records.
 
@@ -177,7 +286,7 @@ class ShardWriter:
             raise DatasetError(f"output must be a folder, {self.folder} is a file")
         self.folder.mkdir(parents=True, exist_ok=True)
         existing = sorted(self.folder.glob(SHARD_GLOB))
-        self._next = 1 + max((int(p.stem.split("-")[1]) for p in existing), default=-1)
+        self._next = 1 + max((_shard_number(p) for p in existing), default=-1)
         self.done: set[int] = set()
         for path in existing:
             self.done.update(r.index for r in read_shard(path, scenario)[1])
