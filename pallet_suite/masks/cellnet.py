@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from functools import cached_property
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import torch
@@ -25,6 +25,7 @@ from torch import nn
 
 from pallet_suite.boxes import Box
 from pallet_suite.cells import MASK_CHANNELS, NAMES, OptionEncoder
+from pallet_suite.masks.config import NetworkConfigError, fields, size
 from pallet_suite.pallet import PalletState
 from pallet_suite.scenario import Scenario
 
@@ -37,18 +38,26 @@ SUPPORT = MASK_CHANNELS.index(NAMES.index("support"))
 
 @dataclass(frozen=True)
 class CellNetConfig:
-    """Input channels and hidden width of the per-cell mask network."""
+    """Input channels and hidden width of the per-cell mask network; NetworkConfigError if either is no size."""
 
     in_channels: int = len(MASK_CHANNELS)
     width: int = 32
     kind: str = KIND
 
+    def __post_init__(self) -> None:
+        size(self.in_channels, "in_channels")
+        size(self.width, "width")
+        if self.kind != KIND:
+            raise NetworkConfigError(f"mask network 'kind' of the per-cell network is {KIND!r}, got {self.kind!r}")
+
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "CellNetConfig":
-        return cls(int(data["in_channels"]), int(data["width"]))
+    def from_dict(cls, data: Any) -> "CellNetConfig":
+        """The config of a `to_dict` mapping (as read from mask.json); NetworkConfigError naming a bad field."""
+        data = fields(data, ("in_channels", "width", "kind"), ("in_channels", "width"), "per-cell mask network")
+        return cls(data["in_channels"], data["width"], data.get("kind", KIND))
 
 
 def decided(inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

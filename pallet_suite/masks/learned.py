@@ -46,6 +46,7 @@ from pallet_suite.cells import MASK_CHANNELS
 from pallet_suite.errors import CheckpointError, PalletError
 from pallet_suite.masks.base import MaskProvider
 from pallet_suite.masks.cellnet import KIND, CellEncoding, CellMaskNet, CellNetConfig
+from pallet_suite.masks.config import probability
 from pallet_suite.masks.unet import MaskUNet, UNetConfig
 from pallet_suite.pallet import PalletState
 from pallet_suite.scenario import Scenario
@@ -213,9 +214,7 @@ def load_checkpoint(path: str | Path, scenario: Scenario | None = None) -> tuple
                                 float(enc["rigidity_scale"]))
             network = UNetConfig.from_dict(meta["network"])
             expected = CHANNELS
-        threshold = float(meta.get("threshold", 0.5))
-        if not 0.0 < threshold < 1.0:
-            raise ValueError(f"threshold {threshold} outside (0, 1)")
+        probability(meta.get("threshold", 0.5), "threshold")
     except (ValueError, KeyError, TypeError, AttributeError, PalletError) as exc:
         raise CheckpointError(f"{config}: not a mask checkpoint config ({exc})") from None
     if network.in_channels != expected:

@@ -12,26 +12,50 @@ with BatchNorm. PyTorch routes a batch-1 3x3x3 convolution on a small grid to it
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
+from pallet_suite.masks.config import NetworkConfigError, fields, size
+
+KIND = "unet3d"
+MAX_DEPTH = 8  # levels; each halves the grid, so 8 already pools a 256-cell side to one
+
 
 @dataclass(frozen=True)
 class UNetConfig:
-    """Shape of the network: input channels, grid height and channel width per level."""
+    """Shape of the network: input channels, grid height and channel width per level (the depth: 1 to MAX_DEPTH).
+
+    NetworkConfigError, naming the field, for a value that is not a positive integer or past its limit.
+    """
 
     in_channels: int
     height: int
     widths: tuple[int, ...] = (6, 12, 24)
 
+    def __post_init__(self) -> None:
+        size(self.in_channels, "in_channels")
+        size(self.height, "height")
+        if not isinstance(self.widths, tuple):
+            raise NetworkConfigError(f"mask network 'widths' must be a list of integers, got {self.widths!r}")
+        size(len(self.widths), "widths' depth", MAX_DEPTH)
+        for level, width in enumerate(self.widths):
+            size(width, f"widths[{level}]")
+
     def to_dict(self) -> dict:
         return {**asdict(self), "widths": list(self.widths)}
 
     @classmethod
-    def from_dict(cls, data: dict) -> "UNetConfig":
-        return cls(int(data["in_channels"]), int(data["height"]), tuple(int(w) for w in data["widths"]))
+    def from_dict(cls, data: Any) -> "UNetConfig":
+        """The config of a `to_dict` mapping (as read from mask.json); NetworkConfigError naming a bad field."""
+        data = fields(data, ("in_channels", "height", "widths", "kind"), ("in_channels", "height", "widths"),
+                      "U-Net mask network")
+        if data.get("kind", KIND) != KIND:
+            raise NetworkConfigError(f"mask network 'kind' of the U-Net is {KIND!r}, got {data['kind']!r}")
+        widths = data["widths"]
+        return cls(data["in_channels"], data["height"], tuple(widths) if isinstance(widths, list) else widths)
 
 
 class Conv3d(nn.Conv3d):
