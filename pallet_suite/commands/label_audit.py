@@ -23,9 +23,12 @@ def label_audit(scenario, count: int, cells_per_map: int, seed: int, as_json: bo
     under 25 % support: unstable) and counts disagreements, then scores Zhao et al.'s heuristic
     mask against the physics labels (IoU, precision, recall, maps where it is a subset).
     """
+    from tqdm import tqdm
+
     from pallet_suite.labelling.validation import study
 
-    result = study(scenario, count, seed, cells_per_map)
+    result = study(scenario, count, seed, cells_per_map,
+                   progress=lambda items, stage, total: tqdm(items, desc=stage, total=total, unit="state"))
     if as_json:
         click.echo(json.dumps(result, indent=2))
         return

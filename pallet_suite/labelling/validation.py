@@ -10,14 +10,18 @@ From the command line: `pallet label-audit --preset paper --states 50 --json`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, Iterable
 
 import numpy as np
 
 from pallet_suite.labelling.labeller import Labeller, cell_rng, shortcuts
-from pallet_suite.labelling.states import Query, mid_episode_queries
+from pallet_suite.labelling.states import Query, iter_mid_episode_queries
 from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.scenario import Scenario
+
+# (items, stage name, item count) -> the same items, e.g. wrapped in a progress bar
+Progress = Callable[[Iterable[Query], str, int], Iterable[Query]]
 
 
 @dataclass(frozen=True)
@@ -32,7 +36,7 @@ class Disagreement:
         return self.disagree / self.sampled if self.sampled else 0.0
 
 
-def shortcut_disagreement(queries: list[Query], oracle: StabilityOracle, cells_per_map: int = 10,
+def shortcut_disagreement(queries: Iterable[Query], oracle: StabilityOracle, cells_per_map: int = 10,
                           seed: int = 0) -> dict[str, Disagreement]:
     """Simulate up to `cells_per_map` random floor and low-support cells per query, with the labels' noise."""
     rng = np.random.default_rng(seed)
@@ -60,7 +64,7 @@ def set_agreement(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:
             "false_positive_cells": fp, "false_negative_cells": fn}
 
 
-def heuristic_vs_physics(queries: list[Query], labeller: Labeller) -> dict[str, float]:
+def heuristic_vs_physics(queries: Iterable[Query], labeller: Labeller) -> dict[str, float]:
     """The heuristic mask scored against physics labels; `subset_maps` = maps where it is a subset."""
     heuristic = HeuristicMask()
     pred, truth = [], []
@@ -69,15 +73,26 @@ def heuristic_vs_physics(queries: list[Query], labeller: Labeller) -> dict[str, 
         truth.append(labeller.label(query.state, query.box, query.orientation, query.seed).feasible)
     pred, truth = np.stack(pred), np.stack(truth)
     subset = ~(pred & ~truth).any(axis=(1, 2))
-    return {**set_agreement(pred, truth), "subset_maps": float(subset.mean()), "maps": float(len(queries))}
+    return {**set_agreement(pred, truth), "subset_maps": float(subset.mean()), "maps": float(len(pred))}
 
 
-def study(scenario: Scenario, states: int, seed: int = 0, cells_per_map: int = 10) -> dict:
-    """Both studies on `states` random-play queries; a JSON-ready dict."""
+def no_progress(items: Iterable[Query], stage: str, total: int) -> Iterable[Query]:
+    """The `progress` of a silent study: `items` unchanged."""
+    return items
+
+
+def study(scenario: Scenario, states: int, seed: int = 0, cells_per_map: int = 10,
+          progress: Progress = no_progress) -> dict:
+    """Both studies on `states` random-play queries; a JSON-ready dict.
+
+    `progress(items, stage, total)` wraps each stage's loop over the states (random play, shortcut
+    cells, physics labels), e.g. with a progress bar: a paper-preset state costs about a second.
+    """
     oracle = StabilityOracle(scenario)
-    queries = mid_episode_queries(scenario, states, seed, oracle)
-    shortcut = shortcut_disagreement(queries, oracle, cells_per_map, seed)
+    queries = list(progress(iter_mid_episode_queries(scenario, states, seed, oracle), "random play", states))
+    shortcut = shortcut_disagreement(progress(queries, "shortcut cells", states), oracle, cells_per_map, seed)
+    agreement = heuristic_vs_physics(progress(queries, "physics labels", states), Labeller(oracle))
     return {"scenario": scenario.name, "states": states, "seed": seed,
             "shortcuts": {name: {"sampled": d.sampled, "disagree": d.disagree, "rate": d.rate}
                           for name, d in shortcut.items()},
-            "heuristic_vs_physics": heuristic_vs_physics(queries, Labeller(oracle))}
+            "heuristic_vs_physics": agreement}

@@ -21,3 +21,15 @@ def test_label_audit_text_names_both_studies():
     lines = result.stdout.splitlines()
     assert [line.split()[1] for line in lines[:2]] == ["floor", "low_support"]
     assert lines[2].startswith("heuristic vs physics: IoU ")
+
+
+def test_the_study_reports_progress_per_stage(quick):
+    seen = []
+
+    def progress(items, stage, total):
+        for item in items:
+            seen.append((stage, total))
+            yield item
+
+    study(quick, 2, seed=3, cells_per_map=1, progress=progress)
+    assert seen == [("random play", 2)] * 2 + [("shortcut cells", 2)] * 2 + [("physics labels", 2)] * 2
