@@ -38,9 +38,9 @@ class UNetConfig:
     def __post_init__(self) -> None:
         size(self.in_channels, "in_channels")
         size(self.height, "height")
-        if not isinstance(self.widths, tuple):
-            raise NetworkConfigError(f"mask network 'widths' must be a list of integers, got {self.widths!r}")
-        size(len(self.widths), "widths' depth", MAX_DEPTH)
+        if not isinstance(self.widths, tuple) or not 1 <= len(self.widths) <= MAX_DEPTH:
+            raise NetworkConfigError(f"mask network 'widths' must list 1 to {MAX_DEPTH} integers (one per level), "
+                                     f"got {self.widths!r}")
         for level, width in enumerate(self.widths):
             size(width, f"widths[{level}]")
 
