@@ -141,8 +141,9 @@ def _load_arrays(path: Path) -> dict[str, np.ndarray]:
         with np.load(path, allow_pickle=False) as data:
             return {name: data[name] for name in data.files}
     except UNREADABLE as exc:
-        detail = " ".join(str(exc).split())[:200]
-        raise DatasetError(f"{path}: not a readable label shard ({type(exc).__name__}: {detail})") from None
+        kind, detail = type(exc), " ".join(str(exc).split())[:200]
+        name = kind.__name__ if kind.__module__ == "builtins" else f"{kind.__module__}.{kind.__name__}"
+        raise DatasetError(f"{path}: not a readable label shard ({name}: {detail})") from None
 
 
 def _check_dtypes(path: Path, arrays: dict[str, np.ndarray]) -> None:
