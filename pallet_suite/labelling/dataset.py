@@ -86,7 +86,11 @@ def _box_from_row(row: np.ndarray) -> Box:
 
 def rebuild_state(scenario: Scenario, boxes: np.ndarray, orientations: np.ndarray, cells: np.ndarray,
                   poses: np.ndarray) -> PalletState:
-    """The PalletState with these placed boxes at these cells and settled poses."""
+    """The PalletState with these placed boxes at these cells and settled poses.
+
+    Each box must lie on the pallet and rest where it would drop onto the boxes before it (every
+    placement is made so), which also catches most boxes moved between records by wrong offsets.
+    """
     state = PalletState(scenario)
     for row, orientation, cell, pose in zip(boxes, orientations, cells, poses):
         box = _box_from_row(row)
@@ -94,6 +98,9 @@ def rebuild_state(scenario: Scenario, boxes: np.ndarray, orientations: np.ndarra
         extent = state.extent(box, int(orientation))
         if not state.in_bounds(cell[0], cell[1], extent) or cell[2] + extent[2] > state.shape[2]:
             raise DatasetError(f"stored box at cell {list(cell)} does not fit the scenario's pallet")
+        if cell[2] != state.drop_z(cell[0], cell[1], extent):
+            raise DatasetError(f"stored box at cell {list(cell)} does not rest on the boxes stored before it "
+                               f"(it would rest at z {state.drop_z(cell[0], cell[1], extent)})")
         state.add(PlacedBox(box, int(orientation), cell, extent), pose)
     return state
 
@@ -174,7 +181,10 @@ def _check_shapes(path: Path, arrays: dict[str, np.ndarray], grid: tuple[int, in
 
 
 def _check_values(path: Path, arrays: dict[str, np.ndarray], scenario: Scenario) -> None:
-    """DatasetError naming the file unless indices, seeds, orientations, cells and poses are in range."""
+    """DatasetError naming the file unless indices, seeds, query orientations and cells, and poses are in range.
+
+    Stored boxes are checked as their pile is rebuilt (`rebuild_state`).
+    """
     index, grid = arrays["index"], np.array(scenario.grid_shape[:2])
     cells = arrays.get("query_cell")
     problems = {
@@ -185,7 +195,6 @@ def _check_values(path: Path, arrays: dict[str, np.ndarray], scenario: Scenario)
         "a query cell is off the pallet": cells is not None and not np.all(
             np.all(cells == NO_CELL, axis=1) | np.all((cells >= 0) & (cells < grid), axis=1)),
         "a box pose is not finite": not np.isfinite(arrays["box_pose"]).all(),
-        "a box cell is below the pallet": bool(np.any(arrays["box_cell"] < 0)),
     }
     wrong = [problem for problem, found in problems.items() if found]
     if wrong:
