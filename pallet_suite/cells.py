@@ -28,7 +28,8 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from pallet_suite.boxes import Box
 from pallet_suite.pallet import PalletState
-from pallet_suite.planners.features import TERMS, StepContext, box_strength, cell_terms
+from pallet_suite.planners.features import (TERMS, Footprint, StepContext, box_strength, cell_terms, top_values,
+                                            window_min)
 from pallet_suite.scenario import Scenario
 
 EXTRA = ("corners", "support_x_low", "support_x_high", "support_y_low", "support_y_high", "top_rigidity_mean",
@@ -38,6 +39,16 @@ CONTEXT = ("hard_left", "utilization")
 NAMES = TERMS + EXTRA + BOX + CONTEXT
 CHANNELS = len(NAMES)
 MASK_CHANNELS = tuple(i for i, n in enumerate(NAMES) if n not in CONTEXT + ("headroom", "corner"))
+
+
+@dataclass(frozen=True)
+class EncodingContext:
+    """What every option of one pallet state shares: the greedy step context and per-column maps."""
+
+    step: StepContext
+    top_rigidity: np.ndarray  # float[L, W] rigidity of each column's top box (0 where empty)
+    top_density: np.ndarray   # float[L, W] density of each column's top box (0 where empty)
+    column_min: np.ndarray    # float[L, W] smallest rigidity in each column (inf where empty)
 
 
 @dataclass(frozen=True)
@@ -53,11 +64,15 @@ class OptionEncoder:
         object.__setattr__(self, "rigidity_scale", max(b.rigidity for b in types))
         object.__setattr__(self, "mass_scale", max(b.density * b.volume for b in types))
 
-    def context(self, pallet: PalletState) -> StepContext:
-        return StepContext.of(pallet, self.strength)
+    def context(self, pallet: PalletState) -> EncodingContext:
+        """The part of the encoding shared by every option on `pallet` (work it out once per state)."""
+        rigidity = pallet.voxels[1]
+        column_min = np.where(pallet.heightmap > 0, np.where(rigidity > 0, rigidity, np.inf).min(axis=2), np.inf)
+        return EncodingContext(StepContext.of(pallet, self.strength), top_values(pallet, rigidity),
+                               top_values(pallet, pallet.voxels[0]), column_min)
 
     def encode(self, pallet: PalletState, box: Box, orientation: int,
-               context: StepContext | None = None) -> tuple[np.ndarray, np.ndarray]:
+               context: EncodingContext | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(float32[CHANNELS, L, W] channels, bool[L, W] cells where the box fits on the pallet)."""
         context = context or self.context(pallet)
         length, width, height = pallet.shape
@@ -65,48 +80,41 @@ class OptionEncoder:
         drop = pallet.drop_map(extent)
         fits = (drop >= 0) & (drop + extent[2] <= height)
         out = np.zeros((CHANNELS, length, width), dtype=np.float32)
-        terms = cell_terms(pallet, extent, drop, context)
-        for i, name in enumerate(TERMS):
-            out[i] = terms[name]
         lx, ly, lz = extent
         n, m = length - lx + 1, width - ly + 1
-        if n > 0 and m > 0:
-            out[len(TERMS):len(TERMS) + len(EXTRA), :n, :m] = self._support_detail(pallet, extent, drop[:n, :m])
+        footprint = Footprint.of(pallet, extent, drop) if n > 0 and m > 0 else None
+        terms = cell_terms(pallet, extent, drop, context.step, footprint)
+        for i, name in enumerate(TERMS):
+            out[i] = terms[name]
+        if footprint is not None:
+            out[len(TERMS):len(TERMS) + len(EXTRA), :n, :m] = self._support_detail(footprint, context)
         strength = self.strength.get(box, box.density * box.rigidity / (self.density_scale * self.rigidity_scale))
         values = (strength, box.density / self.density_scale, box.rigidity / self.rigidity_scale,
                   box.density * box.volume / self.mass_scale, lx / length, ly / width, lz / height,
-                  context.hard_left, pallet.utilization)
+                  context.step.hard_left, pallet.utilization)
         for i, value in enumerate(values, start=len(TERMS) + len(EXTRA)):
             out[i] = value
         out[:, ~fits] = 0.0
         return out, fits
 
-    def _support_detail(self, pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarray) -> np.ndarray:
+    def _support_detail(self, footprint: Footprint, context: EncodingContext) -> np.ndarray:
         """The EXTRA channels over the n x m corners where the footprint is on the pallet."""
-        lx, ly, _ = extent
-        heightmap = pallet.heightmap
-        windows = sliding_window_view(heightmap, (lx, ly))
-        touching = windows == drop[:, :, None, None]
-        floor = drop == 0
-        column = np.indices(heightmap.shape)
-        top_index = np.clip(heightmap - 1, 0, None)
-        top_rigidity = np.where(heightmap > 0, pallet.voxels[1][column[0], column[1], top_index], 0.0)
-        top_density = np.where(heightmap > 0, pallet.voxels[0][column[0], column[1], top_index], 0.0)
-        rigidity = pallet.voxels[1]
-        column_min = np.where(heightmap > 0, np.where(rigidity > 0, rigidity, np.inf).min(axis=2), np.inf)
+        lx, ly, _ = footprint.extent
+        touching = footprint.touching
+        floor = footprint.below == 0
         hx, hy = max(lx // 2, 1), max(ly // 2, 1)
-        halves = [touching[:, :, :hx, :], touching[:, :, lx - hx:, :], touching[:, :, :, :hy], touching[:, :, :, ly - hy:]]
+        along_x, along_y = footprint.along_x, footprint.along_y
+        halves = [along_x[:, :, :hx].sum(axis=2) / (hx * ly), along_x[:, :, lx - hx:].sum(axis=2) / (hx * ly),
+                  along_y[:, :, :hy].sum(axis=2) / (lx * hy), along_y[:, :, ly - hy:].sum(axis=2) / (lx * hy)]
         corners = (touching[:, :, 0, 0].astype(np.float32) + touching[:, :, 0, -1] + touching[:, :, -1, 0]
                    + touching[:, :, -1, -1]) / 4
-        count = np.maximum(touching.sum(axis=(2, 3)), 1)
-        rig_windows = sliding_window_view(top_rigidity, (lx, ly))
-        mean_rig = (rig_windows * touching).sum(axis=(2, 3)) / count
-        min_rig = np.where(touching, rig_windows, np.inf).min(axis=(2, 3))
-        mean_den = (sliding_window_view(top_density, (lx, ly)) * touching).sum(axis=(2, 3)) / count
-        col_min = sliding_window_view(column_min, (lx, ly)).min(axis=(2, 3))
+        count = np.maximum(footprint.count, 1)
+        mean_rig, mean_den = footprint.touched_sum(np.stack([context.top_rigidity, context.top_density])) / count
+        min_rig = np.where(touching, sliding_window_view(context.top_rigidity, (lx, ly)), np.inf).min(axis=(2, 3))
+        col_min = window_min(context.column_min, (lx, ly))
         rs = self.rigidity_scale
         out = np.stack([np.where(floor, 1.0, corners)]
-                       + [np.where(floor, 1.0, h.mean(axis=(2, 3))) for h in halves]
+                       + [np.where(floor, 1.0, h) for h in halves]
                        + [np.where(floor, 1.0, mean_rig / rs), np.where(floor, 1.0, np.minimum(min_rig, rs) / rs),
                           np.where(np.isfinite(col_min), np.minimum(col_min, rs) / rs, 1.0),
                           np.where(floor, 0.0, mean_den / self.density_scale)])

@@ -132,8 +132,9 @@ class PalletState:
         out = np.full(self.shape[:2], -1, dtype=np.int32)
         if extent[0] > self.shape[0] or extent[1] > self.shape[1]:
             return out
-        windows = sliding_window_view(self.heightmap, extent[:2])
-        out[:windows.shape[0], :windows.shape[1]] = windows.max(axis=(2, 3))
+        rows = sliding_window_view(self.heightmap, extent[0], axis=0).max(axis=-1)  # one axis at a time: exact
+        windows = sliding_window_view(rows, extent[1], axis=1).max(axis=-1)
+        out[:windows.shape[0], :windows.shape[1]] = windows
         return out
 
     def feasible_space(self, extent: tuple[int, int, int]) -> np.ndarray:

@@ -60,8 +60,58 @@ class StepContext:
         return cls(smallest, hard_left, rigidity)
 
 
+@dataclass(frozen=True)
+class Footprint:
+    """How a footprint rests at every corner where it is on the pallet (n x m corners): which of the
+    columns under it meet the box's bottom. The greedy terms and the per-cell
+    channels both read it, so it is worked out once per option."""
+
+    extent: tuple[int, int, int]
+    below: np.ndarray     # float64[n, m] drop height of the box's bottom
+    touching: np.ndarray  # bool[n, m, lx, ly] columns whose top meets the bottom
+    along_x: np.ndarray   # int[n, m, lx] touching columns in each footprint row along x
+    along_y: np.ndarray   # int[n, m, ly] touching columns in each footprint column along y
+
+    @classmethod
+    def of(cls, pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarray) -> "Footprint":
+        """The footprint of `extent` (which must fit on the pallet) over its on-pallet corners."""
+        lx, ly, _ = extent
+        length, width = pallet.heightmap.shape
+        n, m = length - lx + 1, width - ly + 1
+        windows = sliding_window_view(pallet.heightmap, (lx, ly))
+        below = drop[:n, :m].astype(np.float64)
+        touching = windows == below[:, :, None, None]
+        along_x = touching.sum(axis=3)
+        return cls(extent, below, touching, along_x, touching.sum(axis=2))
+
+    @property
+    def count(self) -> np.ndarray:
+        """int[n, m]: columns of the footprint meeting the box's bottom."""
+        return self.along_x.sum(axis=2)
+
+    def touched_sum(self, column_maps: np.ndarray) -> np.ndarray:
+        """float[C, n, m]: each of the C per-column maps (float[C, L, W]) summed over the touching columns."""
+        lx, ly, _ = self.extent
+        windows = sliding_window_view(column_maps, (lx, ly), axis=(1, 2))
+        return np.einsum("cnmij,nmij->cnm", windows, self.touching, optimize=False)
+
+
+def window_sum(values: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Sum of `values` (2-D) over every size[0] x size[1] window, from a summed-area table."""
+    table = np.zeros((values.shape[0] + 1, values.shape[1] + 1), dtype=np.result_type(values, np.int64))
+    table[1:, 1:] = values.cumsum(axis=0).cumsum(axis=1)
+    lx, ly = size
+    return table[lx:, ly:] - table[:-lx, ly:] - table[lx:, :-ly] + table[:-lx, :-ly]
+
+
+def window_min(values: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Minimum of `values` (2-D) over every size[0] x size[1] window (one axis at a time)."""
+    rows = sliding_window_view(values, size[0], axis=0).min(axis=-1)
+    return sliding_window_view(rows, size[1], axis=1).min(axis=-1)
+
+
 def cell_terms(pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarray,
-               context: StepContext) -> dict[str, np.ndarray]:
+               context: StepContext, footprint: Footprint | None = None) -> dict[str, np.ndarray]:
     """Every term of `TERMS` as float[L, W] for a footprint `extent` with drop heights `drop`."""
     length, width, height = pallet.shape
     lx, ly, lz = extent
@@ -69,20 +119,20 @@ def cell_terms(pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarr
     out = {name: np.zeros((length, width)) for name in TERMS}
     if n <= 0 or m <= 0:
         return out
-    below = drop[:n, :m].astype(np.float64)
+    footprint = footprint or Footprint.of(pallet, extent, drop)
+    below = footprint.below
     top = below + lz
-    windows = sliding_window_view(pallet.heightmap, (lx, ly))
+    area = lx * ly
     headroom = height - top
-    on_soft, on_hard = _support_shares(pallet, extent, below, context.hard_rigidity)
-    touching = (windows == below[:, :, None, None]).mean(axis=(2, 3))
+    on_soft, on_hard = _support_shares(pallet, footprint, context.hard_rigidity)
     terms = {
         "drop": below / height,
         "top": top / height,
-        "gap": (below[:, :, None, None] - windows).sum(axis=(2, 3)) / (lx * ly * lz),
+        "gap": (below * area - window_sum(pallet.heightmap, (lx, ly))) / (area * lz),
         "contact": _side_contact(pallet.heightmap, extent, below, height),
         "corner": bottom_left((length, width))[:n, :m],
         "headroom": ((headroom > 0) & (headroom < context.smallest_side)) * headroom / height,
-        "support": np.where(below == 0, 1.0, touching),
+        "support": np.where(below == 0, 1.0, footprint.count / area),
         "on_soft": on_soft,
         "on_hard": on_hard,
         "floor": (below == 0).astype(np.float64),
@@ -111,17 +161,19 @@ def _side_contact(heightmap: np.ndarray, extent: tuple[int, int, int], drop: np.
     return (left + right + front + back) / (2 * (lx + ly) * lz)
 
 
-def _support_shares(pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarray,
-                    hard_rigidity: float) -> tuple[np.ndarray, np.ndarray]:
+def _support_shares(pallet: PalletState, footprint: Footprint, hard_rigidity: float) -> tuple[np.ndarray, np.ndarray]:
     """(soft share, hard share) of the footprint resting on soft / hard box tops, float[n, m] each."""
     heightmap = pallet.heightmap
-    columns = np.indices(heightmap.shape)
-    top_rigidity = pallet.voxels[1][columns[0], columns[1], np.clip(heightmap - 1, 0, None)]
+    top_rigidity = top_values(pallet, pallet.voxels[1])
     hard_top = (heightmap > 0) & (top_rigidity >= hard_rigidity)
     soft_top = (heightmap > 0) & ~hard_top
-    lx, ly, _ = extent
-    touching = sliding_window_view(heightmap, (lx, ly)) == drop[:, :, None, None]
-    area = lx * ly
-    soft = (touching & sliding_window_view(soft_top, (lx, ly))).sum(axis=(2, 3)) / area
-    hard = (touching & sliding_window_view(hard_top, (lx, ly))).sum(axis=(2, 3)) / area
+    lx, ly, _ = footprint.extent
+    soft, hard = footprint.touched_sum(np.stack([soft_top, hard_top]).astype(np.float64)) / (lx * ly)
     return soft, hard
+
+
+def top_values(pallet: PalletState, voxels: np.ndarray) -> np.ndarray:
+    """float[L, W]: the voxel value (density or rigidity) of the top box of each column (0 where empty)."""
+    heightmap = pallet.heightmap
+    columns = np.indices(heightmap.shape)
+    return np.where(heightmap > 0, voxels[columns[0], columns[1], np.clip(heightmap - 1, 0, None)], 0.0)
