@@ -151,8 +151,9 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
     metrics.update(bench_plan(max(1, repeats // 10), seed))
     config = {"repeats": repeats, "sdo_repeats": repeats * 10, "plan_episodes": max(1, repeats // 10),
               "planner": PLANNER, "preset": "real", "bus": "python-can virtual (in-process)",
-              "detector": "cv2.aruco DICT_APRILTAG_36h11, CORNER_REFINE_APRILTAG, solvePnP IPPE_SQUARE",
+              "detector": "cv2.aruco DICT_APRILTAG_36h11, CORNER_REFINE_APRILTAG + edge-line fit, "
+                          "solvePnP IPPE_SQUARE + LM",
               "tag_distance_m": 0.5, "accuracy_frames": ACCURACY_FRAMES,
               "accuracy_depth_m": [ACCURACY_DEPTH_M - 0.05, ACCURACY_DEPTH_M + 0.05],
-              "accuracy_frames_kind": "clean 640x480, tilt up to 29 deg", "threads": 1}
+              "accuracy_frames_kind": "clean area-sampled 640x480, tilt up to 29 deg", "threads": 1}
     return metrics, config

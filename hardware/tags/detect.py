@@ -1,11 +1,17 @@
-"""AprilTag 36h11 detection with `cv2.aruco.ArucoDetector` and pose by `solvePnP` (IPPE_SQUARE).
+"""AprilTag 36h11 detection with `cv2.aruco.ArucoDetector`, corners refined on the tag's edges, pose by
+`solvePnP` (IPPE_SQUARE, then Levenberg-Marquardt on the reprojection error).
 
-Corners are refined with OpenCV's AprilTag method by default, chosen by measurement on synthetic
-640x480 frames of a 100 mm tag at 0.5-1.5 m (60 random poses, tilt up to 29 deg, seed 3): clean
-frames 1.03 vs 2.98 mm median position error and 0.90 vs 4.67 deg rotation p90 against subpixel
-refinement; noisy frames (noise 3 grey levels, blur 1 px) 1.21 vs 5.93 mm and 0.96 vs 3.32 deg. It
-costs more time per frame (about 3-12 ms clean, 100-200 ms noisy on a loaded 2-core machine, vs
-2-9 ms), which a cell that reads one buffer per box can afford.
+Corner refinement (`refinement="edges"`, the default) in three steps, each chosen by measurement on
+synthetic 640x480 frames of a 100 mm tag at ~0.7 m (`pallet bench hardware`, seeds 0-9):
+1. OpenCV's AprilTag refinement finds the quad (against subpixel refinement: 1.03 vs 2.98 mm median
+   position error and 0.90 vs 4.67 deg rotation p90 on 0.5-1.5 m frames).
+2. Its corners are moved by -0.5 px: the AprilTag code puts pixel centres at +0.5, OpenCV and the
+   camera calibration at 0 (measured: a constant +0.42 px offset in x and y, 0.7 mm of position).
+3. Each of the four border edges is fitted as a line through the gradient centroids of intensity
+   profiles across it (bilinear samples), and the corners are the lines' intersections: corner
+   error 0.008 px (std) against 0.044 px for the AprilTag quad on area-sampled frames.
+On real images this costs about 1 ms per tag. Edges are fitted as straight lines in the raw image,
+which is exact without lens distortion and close for a small tag with mild distortion.
 """
 from __future__ import annotations
 
@@ -18,8 +24,16 @@ from hardware.camera.base import Frame
 from hardware.camera.synthetic import tag_corners
 
 
-REFINEMENTS = {"apriltag": cv2.aruco.CORNER_REFINE_APRILTAG, "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
-               "none": cv2.aruco.CORNER_REFINE_NONE}
+REFINEMENTS = {"edges": cv2.aruco.CORNER_REFINE_APRILTAG, "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
+               "subpix": cv2.aruco.CORNER_REFINE_SUBPIX, "none": cv2.aruco.CORNER_REFINE_NONE}
+APRILTAG_PIXEL_CENTRE = 0.5   # px: where the AprilTag code puts a pixel's centre (OpenCV: 0)
+EDGE_SAMPLES = 40             # intensity profiles across each edge
+EDGE_SPAN = (0.12, 0.88)      # part of the edge sampled (near the corners two edges mix)
+EDGE_REACH_PX = 3.0           # half-length of a profile, at most half a tag bit
+EDGE_STEP_PX = 0.25           # spacing of the samples along a profile
+EDGE_ITERATIONS = 2           # refits, each from the previous corners
+MAX_CORNER_SHIFT_PX = 1.5     # a refined corner further than this from the quad's is a failed fit
+TAG_BITS = 8                  # 36h11: 6 x 6 data bits inside a one-bit black border
 
 
 @dataclass(frozen=True)
@@ -33,14 +47,61 @@ class Detection:
     reprojection_error: float
 
 
+def _edge_line(gray: np.ndarray, a: np.ndarray, b: np.ndarray, centre: np.ndarray,
+               reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """(point, unit direction) of the dark-to-bright edge near segment a-b (the tag's inside towards `centre`)."""
+    along = (b - a) / np.linalg.norm(b - a)
+    normal = np.array([-along[1], along[0]])
+    if np.dot(centre - (a + b) / 2, normal) > 0:
+        normal = -normal  # pointing out of the tag: from the black border to the white quiet zone
+    ts = np.linspace(*EDGE_SPAN, EDGE_SAMPLES)
+    offsets = np.arange(-reach, reach + 1e-9, EDGE_STEP_PX)
+    bases = a + ts[:, None] * (b - a)
+    points = (bases[:, None, :] + offsets[None, :, None] * normal).astype(np.float32)
+    profiles = cv2.remap(gray, points[..., 0], points[..., 1], cv2.INTER_LINEAR).astype(np.float64)
+    rise = np.gradient(profiles, axis=1).clip(min=0.0)
+    weight = rise.sum(axis=1)
+    keep = weight > 1e-6
+    shift = (rise[keep] * offsets).sum(axis=1) / weight[keep]
+    edge = bases[keep] + shift[:, None] * normal
+    vx, vy, x0, y0 = cv2.fitLine(edge.astype(np.float32), cv2.DIST_L2, 0, 0.01, 0.01).ravel()
+    return np.array([x0, y0], dtype=np.float64), np.array([vx, vy], dtype=np.float64)
+
+
+def _intersection(first: tuple[np.ndarray, np.ndarray], second: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    (p, u), (q, v) = first, second
+    s = np.linalg.solve(np.column_stack([u, -v]), q - p)
+    return p + s[0] * u
+
+
+def refine_on_edges(gray: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Corners (4 x 2, OpenCV pixel convention) as the intersections of the four fitted border edges;
+    the given corners back when a fit fails (a degenerate edge, or a corner that would move too far)."""
+    image = gray.astype(np.float32)
+    side = float(np.mean(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1)))
+    reach = min(EDGE_REACH_PX, side / TAG_BITS / 2)
+    refined = corners
+    try:
+        for _ in range(EDGE_ITERATIONS):
+            centre = refined.mean(axis=0)
+            lines = [_edge_line(image, refined[i], refined[(i + 1) % 4], centre, reach) for i in range(4)]
+            refined = np.array([_intersection(lines[i - 1], lines[i]) for i in range(4)])
+    except (np.linalg.LinAlgError, cv2.error):
+        return corners
+    if not np.all(np.isfinite(refined)) or np.max(np.linalg.norm(refined - corners, axis=1)) > MAX_CORNER_SHIFT_PX:
+        return corners
+    return refined
+
+
 class TagDetector:
     """Finds AprilTags of side `tag_size` (m) in frames and solves each one's pose."""
 
     def __init__(self, tag_size: float, dictionary: int = cv2.aruco.DICT_APRILTAG_36h11,
-                 refinement: str = "apriltag") -> None:
+                 refinement: str = "edges") -> None:
         if refinement not in REFINEMENTS:
             raise ValueError(f"corner refinement must be one of {', '.join(REFINEMENTS)}, got {refinement!r}")
         self.tag_size = tag_size
+        self.refinement = refinement
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = REFINEMENTS[refinement]
         if refinement == "subpix":
@@ -50,6 +111,15 @@ class TagDetector:
         self.detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(dictionary), params)
         self.object_points = tag_corners(tag_size)
 
+    def _corners(self, gray: np.ndarray, found: np.ndarray) -> np.ndarray:
+        """The detector's corners of one tag in OpenCV's pixel convention, refined as `refinement` says."""
+        corners = found.reshape(4, 2).astype(np.float64)
+        if self.refinement in ("edges", "apriltag"):
+            corners = corners - APRILTAG_PIXEL_CENTRE
+        if self.refinement == "edges":
+            corners = refine_on_edges(gray, corners)
+        return corners
+
     def detect(self, frame: Frame) -> list[Detection]:
         """All tags in the frame with their poses (an empty list when there is none)."""
         gray = cv2.cvtColor(frame.color, cv2.COLOR_BGR2GRAY) if frame.color.ndim == 3 else frame.color
@@ -58,12 +128,13 @@ class TagDetector:
             return []
         matrix, coefficients = frame.intrinsics.matrix, frame.intrinsics.coefficients
         detections = []
-        for tag_corners_px, tag_id in zip(corners, ids.reshape(-1)):
-            image_points = tag_corners_px.reshape(4, 2).astype(np.float64)
+        for found, tag_id in zip(corners, ids.reshape(-1)):
+            image_points = self._corners(gray, found)
             ok, rvec, tvec = cv2.solvePnP(self.object_points, image_points, matrix, coefficients,
                                           flags=cv2.SOLVEPNP_IPPE_SQUARE)
             if not ok:
                 continue
+            rvec, tvec = cv2.solvePnPRefineLM(self.object_points, image_points, matrix, coefficients, rvec, tvec)
             projected, _ = cv2.projectPoints(self.object_points, rvec, tvec, matrix, coefficients)
             error = float(np.sqrt(np.mean(np.sum((projected.reshape(4, 2) - image_points) ** 2, axis=1))))
             detections.append(Detection(int(tag_id), image_points, cv2.Rodrigues(rvec)[0], tvec.reshape(3), error))

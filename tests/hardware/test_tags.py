@@ -9,7 +9,9 @@ import pytest
 
 from hardware.camera.synthetic import SyntheticCamera, TagPlacement
 from hardware.deploy import camera_intrinsics
+from hardware.bench import bench_tag_accuracy
 from hardware.errors import TagError
+from hardware.motion.calibration import rot_z
 from hardware.sim.conveyor import SimulatedConveyor
 from hardware.tags.buffer import read_buffer
 from hardware.tags.accuracy import pose_errors
@@ -17,18 +19,19 @@ from hardware.tags.detect import TagDetector
 from hardware.tags.registry import TagRegistry, load_registry
 from pallet_suite.boxes import Box
 
-# Stated bounds (AprilTag corner refinement). Random poses of a 100 mm tag at 0.5-1.5 m, turned
-# freely and tilted up to 29 deg, 640x480 camera (f = 615 px); measured over 60 frames, seed 3:
-#   clean (no noise, no blur):      median 1.03 mm, max 0.59 % of the depth, rotation p90 0.90 deg, max 3.1 deg
-#   noisy (3 grey levels, blur 1):  median 1.21 mm, max 0.59 %,               rotation p90 0.96 deg, max 3.4 deg
-# (subpixel refinement on the same frames: 2.98 / 5.93 mm median, 4.67 / 3.32 deg p90). The worst
-# rotations are out-of-plane tilts of near-frontal tags, IPPE's weak direction. The tests draw 20
-# frames per condition. On the buffer (0.5 m, in-plane yaw) the pick pose is within 3 mm and
-# 0.5 deg (measured: 0.63-0.75 mm, under 0.11 deg).
+# Stated bounds (edge-fitted corners, the default). Random poses of a 100 mm tag at 0.5-1.5 m, turned
+# freely and tilted up to 29 deg, 640x480 area-sampled camera (f = 615 px); measured over 20 frames, seed 3:
+#   clean (no noise, no blur):      median 0.016 mm, max 0.024 % of the depth, rotation p90 0.04 deg, max 0.11 deg
+#   noisy (3 grey levels, blur 1):  median 0.042 mm, max 0.031 %,               rotation p90 0.18 deg, max 0.35 deg
+# (60 frames: clean 0.016 mm / 0.07 deg p90, noisy 0.09 mm / 0.22 deg p90.) On the same 20 frames the
+# AprilTag quad alone gives 0.30 / 0.51 mm median and 0.72 / 1.38 deg p90, subpixel refinement 3.2 /
+# 7.0 mm and 1.2 / 1.2 deg. On the buffer (0.5 m, in-plane yaw) the pick pose is within 3 mm and 0.5 deg.
 POSE_BOUNDS = {  # condition: (median mm, max relative, rotation p90 deg, rotation max deg)
-    "clean": (1.5, 0.008, 1.5, 4.5),
-    "noisy": (2.0, 0.008, 1.5, 4.5),
+    "clean": (0.05, 0.001, 0.15, 0.5),
+    "noisy": (0.2, 0.002, 0.5, 1.0),
 }
+CORNER_BIAS_BOUND_PX = 0.02  # mean corner offset from the true projection (the AprilTag code's own: +0.42 px)
+BENCH_SEEDS = (0, 1, 2)      # `pallet bench hardware --seed S`: measured p90 0.04-0.06 deg, median 0.010-0.011 mm
 PICK_POSITION_BOUND_M = 0.003
 PICK_YAW_BOUND_DEG = 0.5
 
@@ -46,15 +49,42 @@ def test_pose_error_at_half_to_one_and_a_half_metres_is_bounded(condition, calib
     assert errors.rotation_deg.max() < worst
 
 
-def test_apriltag_refinement_beats_subpixel_on_the_same_frames(calibration, registry):
+def _summaries(calibration, registry, refinements: tuple[str, ...]) -> dict[str, dict[str, float]]:
+    """Pose error summaries of each corner refinement on the same 20 clean frames."""
     intrinsics = camera_intrinsics(calibration)
     measured = {}
-    for refinement in ("apriltag", "subpix"):
+    for refinement in refinements:
         camera = SyntheticCamera(intrinsics, registry.tag_size, noise_std=0.0, blur_sigma=0.0, seed=4)
         measured[refinement] = pose_errors(TagDetector(registry.tag_size, refinement=refinement), camera,
                                            (0.5, 1.5), 20, seed=3).summary()
+    return measured
+
+
+@pytest.mark.parametrize("better,worse", [("edges", "apriltag"), ("apriltag", "subpix")])
+def test_each_refinement_step_beats_the_one_before_on_the_same_frames(better, worse, calibration, registry):
+    measured = _summaries(calibration, registry, (better, worse))
     for key in ("tag_position_error_mm_median", "tag_rotation_error_deg_p90"):
-        assert measured["apriltag"][key] < 0.6 * measured["subpix"][key], measured
+        assert measured[better][key] < 0.7 * measured[worse][key], measured
+
+
+def test_corners_are_in_opencvs_pixel_convention(calibration, registry):
+    camera = SyntheticCamera(camera_intrinsics(calibration), registry.tag_size, noise_std=0.0, blur_sigma=0.0)
+    detector = TagDetector(registry.tag_size)
+    offsets = []
+    for yaw in np.linspace(-3.0, 3.0, 12):
+        placement = TagPlacement(5, rot_z(yaw) @ np.diag([1.0, -1.0, -1.0]), np.array([0.01, -0.02, 0.7]))
+        camera.scene = [placement]
+        (found,) = detector.detect(camera.read())
+        offsets.append(found.corners - camera._project(detector.object_points, placement))
+    bias = np.mean(np.concatenate(offsets), axis=0)
+    assert np.all(np.abs(bias) < CORNER_BIAS_BOUND_PX), bias
+
+
+@pytest.mark.parametrize("seed", BENCH_SEEDS)
+def test_bench_tag_accuracy_meets_the_target_on_every_seed(seed):
+    summary = bench_tag_accuracy(seed)
+    assert summary["tag_position_error_mm_median"] <= 1.0
+    assert summary["tag_rotation_error_deg_p90"] <= 0.5
 
 
 def test_no_tag_gives_an_empty_list(calibration, registry):
