@@ -1,17 +1,19 @@
 """AprilTag 36h11 detection with `cv2.aruco.ArucoDetector`, corners refined on the tag's edges, pose by
 `solvePnP` (IPPE_SQUARE, then Levenberg-Marquardt on the reprojection error).
 
-Corner refinement (`refinement="edges"`, the default) in three steps, each chosen by measurement on
-synthetic 640x480 frames of a 100 mm tag at ~0.7 m (`pallet bench hardware`, seeds 0-9):
-1. OpenCV's AprilTag refinement finds the quad (against subpixel refinement: 1.03 vs 2.98 mm median
-   position error and 0.90 vs 4.67 deg rotation p90 on 0.5-1.5 m frames).
-2. Its corners are moved by -0.5 px: the AprilTag code puts pixel centres at +0.5, OpenCV and the
-   camera calibration at 0 (measured: a constant +0.42 px offset in x and y, 0.7 mm of position).
-3. Each of the four border edges is fitted as a line through the gradient centroids of intensity
-   profiles across it (bilinear samples), and the corners are the lines' intersections: corner
-   error 0.008 px (std) against 0.044 px for the AprilTag quad on area-sampled frames.
-On real images this costs about 1 ms per tag. Edges are fitted as straight lines in the raw image,
-which is exact without lens distortion and close for a small tag with mild distortion.
+The default corner refinement, `"edges"`, fits each of the four border edges as a line through the
+gradient centroids of intensity profiles across it (bilinear samples); the corners are the lines'
+intersections, seeded by OpenCV's subpixel corners. Chosen by measurement on synthetic 640x480
+frames of a 100 mm tag (tests/hardware/test_tags.py, `pallet bench hardware`): at 0.5-1.5 m,
+20 poses, clean / noisy (3 grey levels, blur 1 px), median position and rotation p90:
+  edges     0.016 / 0.041 mm, 0.04 / 0.19 deg  (corner error 0.008 px rms at ~0.7 m)
+  apriltag  0.30 / 0.51 mm,   0.72 / 1.38 deg  (OpenCV's AprilTag refinement)
+  subpix    3.2 / 7.0 mm,     1.2 / 1.2 deg
+Seeding the fit with AprilTag corners gives the same accuracy at about ten times the time on noisy
+frames (144 vs 12 ms per 640x480 frame, loaded 2-core machine). The AprilTag code puts pixel centres
+at +0.5 where OpenCV and the camera calibration put them at 0 (measured: a constant +0.42 px offset,
+0.7 mm of position), so `"apriltag"` corners are moved by -0.5 px. Edges are fitted as straight lines
+in the raw image: exact without lens distortion, close for a small tag under mild distortion.
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ from hardware.camera.base import Frame
 from hardware.camera.synthetic import tag_corners
 
 
-REFINEMENTS = {"edges": cv2.aruco.CORNER_REFINE_APRILTAG, "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
+REFINEMENTS = {"edges": cv2.aruco.CORNER_REFINE_SUBPIX, "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
                "subpix": cv2.aruco.CORNER_REFINE_SUBPIX, "none": cv2.aruco.CORNER_REFINE_NONE}
 APRILTAG_PIXEL_CENTRE = 0.5   # px: where the AprilTag code puts a pixel's centre (OpenCV: 0)
 EDGE_SAMPLES = 40             # intensity profiles across each edge
@@ -104,7 +106,7 @@ class TagDetector:
         self.refinement = refinement
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = REFINEMENTS[refinement]
-        if refinement == "subpix":
+        if REFINEMENTS[refinement] == cv2.aruco.CORNER_REFINE_SUBPIX:
             params.cornerRefinementWinSize = 3
             params.cornerRefinementMaxIterations = 50
             params.cornerRefinementMinAccuracy = 0.01
@@ -114,7 +116,7 @@ class TagDetector:
     def _corners(self, gray: np.ndarray, found: np.ndarray) -> np.ndarray:
         """The detector's corners of one tag in OpenCV's pixel convention, refined as `refinement` says."""
         corners = found.reshape(4, 2).astype(np.float64)
-        if self.refinement in ("edges", "apriltag"):
+        if self.refinement == "apriltag":
             corners = corners - APRILTAG_PIXEL_CENTRE
         if self.refinement == "edges":
             corners = refine_on_edges(gray, corners)

@@ -21,9 +21,9 @@ from pallet_suite.boxes import Box
 
 # Stated bounds (edge-fitted corners, the default). Random poses of a 100 mm tag at 0.5-1.5 m, turned
 # freely and tilted up to 29 deg, 640x480 area-sampled camera (f = 615 px); measured over 20 frames, seed 3:
-#   clean (no noise, no blur):      median 0.016 mm, max 0.024 % of the depth, rotation p90 0.04 deg, max 0.11 deg
-#   noisy (3 grey levels, blur 1):  median 0.042 mm, max 0.031 %,               rotation p90 0.18 deg, max 0.35 deg
-# (60 frames: clean 0.016 mm / 0.07 deg p90, noisy 0.09 mm / 0.22 deg p90.) On the same 20 frames the
+#   clean (no noise, no blur):      median 0.016 mm, max 0.025 % of the depth, rotation p90 0.04 deg, max 0.11 deg
+#   noisy (3 grey levels, blur 1):  median 0.041 mm, max 0.034 %,               rotation p90 0.19 deg, max 0.38 deg
+# (60 frames: clean 0.018 mm / 0.08 deg p90, noisy 0.083 mm / 0.20 deg p90.) On the same 20 frames the
 # AprilTag quad alone gives 0.30 / 0.51 mm median and 0.72 / 1.38 deg p90, subpixel refinement 3.2 /
 # 7.0 mm and 1.2 / 1.2 deg. On the buffer (0.5 m, in-plane yaw) the pick pose is within 3 mm and 0.5 deg.
 POSE_BOUNDS = {  # condition: (median mm, max relative, rotation p90 deg, rotation max deg)
@@ -31,7 +31,7 @@ POSE_BOUNDS = {  # condition: (median mm, max relative, rotation p90 deg, rotati
     "noisy": (0.2, 0.002, 0.5, 1.0),
 }
 CORNER_BIAS_BOUND_PX = 0.02  # mean corner offset from the true projection (the AprilTag code's own: +0.42 px)
-BENCH_SEEDS = (0, 1, 2)      # `pallet bench hardware --seed S`: measured p90 0.04-0.06 deg, median 0.010-0.011 mm
+BENCH_SEEDS = (0, 1, 2)      # `pallet bench hardware --seed S`: measured p90 0.04-0.06 deg, median 0.008-0.010 mm
 PICK_POSITION_BOUND_M = 0.003
 PICK_YAW_BOUND_DEG = 0.5
 
