@@ -151,7 +151,7 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
     metrics.update(bench_plan(max(1, repeats // 10), seed))
     config = {"repeats": repeats, "sdo_repeats": repeats * 10, "plan_episodes": max(1, repeats // 10),
               "planner": PLANNER, "preset": "real", "bus": "python-can virtual (in-process)",
-              "detector": "cv2.aruco DICT_APRILTAG_36h11, CORNER_REFINE_APRILTAG + edge-line fit, "
+              "detector": "cv2.aruco DICT_APRILTAG_36h11, CORNER_REFINE_SUBPIX + edge-line fit, "
                           "solvePnP IPPE_SQUARE + LM",
               "tag_distance_m": 0.5, "accuracy_frames": ACCURACY_FRAMES,
               "accuracy_depth_m": [ACCURACY_DEPTH_M - 0.05, ACCURACY_DEPTH_M + 0.05],
