@@ -11,6 +11,7 @@ import math
 import statistics
 import time
 from pathlib import Path
+from typing import Sequence
 
 import can
 import numpy as np
@@ -28,9 +29,11 @@ from hardware.tags.buffer import read_buffer
 from hardware.tags.detect import TagDetector
 from hardware.tags.registry import TagRegistry, load_registry
 from pallet_suite.boxes import BoxSequence
-from pallet_suite.errors import PlacementError
+from pallet_suite.errors import PlacementError, PlanError
 from pallet_suite.pallet import PalletState, PlacedBox
+from pallet_suite.plan import PlanStep
 from pallet_suite.planners.base import Planner, PlanningState
+from pallet_suite.planners.plan_replay import PlanPlanner, arrival_order, plan_outcome
 from pallet_suite.scenario import Scenario
 
 log = logging.getLogger("hardware.deploy")
@@ -114,10 +117,33 @@ def released_pose(calibration: Calibration, placed: PlacedBox, tool_position: np
     return np.array([*local, math.cos(yaw_offset / 2), 0.0, 0.0, math.sin(yaw_offset / 2), 0.0])
 
 
+class _InOrder:
+    """Stands in for BoxSequence's random generator so that boxes arrive in the order given (a plan's)."""
+
+    @staticmethod
+    def permutation(count: int) -> np.ndarray:
+        return np.arange(count)
+
+
+def plan_tags(registry: TagRegistry, steps: Sequence[PlanStep]) -> list[int]:
+    """A tag id per plan step, the lowest free one whose box is the step's; TagError when the registry
+    has too few boxes of a kind for the plan (each tag is one physical box, placed once)."""
+    tagged = sorted(registry.boxes.items())
+    try:
+        return [tagged[i][0] for i in arrival_order([box for _, box in tagged], steps)]
+    except PlanError as exc:
+        raise TagError(f"the plan needs more boxes than tag registry {registry.source} has: {exc}") from None
+
+
 def check_inputs(scenario: Scenario, camera: str, dry_run: bool, can_log: str | None, calibration: Calibration,
-                 registry: TagRegistry, fault: FaultPlan | None) -> None:
-    """Everything that can be checked before the cell moves; HardwareError (one line) naming the first problem."""
+                 registry: TagRegistry, fault: FaultPlan | None, plan: Sequence[PlanStep] | None = None) -> None:
+    """Everything that can be checked before the cell moves; HardwareError (one line) naming the first problem.
+
+    With `plan` (the steps a PlanPlanner replays), the registry must tag a box for every placement.
+    """
     registry.check_scenario(scenario)
+    if plan is not None:
+        plan_tags(registry, plan)
     if scenario.buffer_size != len(calibration.buffer_slots):
         raise HardwareError(f"scenario buffer size {scenario.buffer_size} but the calibration has "
                             f"{len(calibration.buffer_slots)} buffer slots")
@@ -146,11 +172,14 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
     cannot be trusted or reached ends the run "refused" with the message, after the same safe
     stop. `fault` rehearses a fault on the simulated cell (dry runs only); `judge` feeds the
     reached poses to the stability oracle (per-box verdicts in the placements, `pile_stable` in
-    the summary); `picture` writes a PNG of the run.
+    the summary); `picture` writes a PNG of the run. A PlanPlanner places the plan's boxes only
+    (the simulated infeed delivers them in the plan's order), and the summary says how many of its
+    placements were executed and, if not all, which one stopped the run and why.
     """
     calibration = calibration or load_calibration()
     registry = registry or load_registry()
-    check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault)
+    plan = planner.steps if isinstance(planner, PlanPlanner) else None
+    check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault, plan)
     bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
     motion = MotionPlanner(calibration)
     detector = TagDetector(registry.tag_size)
@@ -161,8 +190,12 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
         from hardware.sim.conveyor import SimulatedConveyor
 
         conveyor = SimulatedConveyor(calibration, source, scenario.metres_per_unit, rng)
-        tagged = sorted(registry.boxes.items())
-        arrivals = BoxSequence(list(range(len(tagged))), scenario.buffer_size, rng)
+        if plan is None:
+            tagged = sorted(registry.boxes.items())
+            arrivals = BoxSequence(list(range(len(tagged))), scenario.buffer_size, rng)
+        else:
+            tagged = [(tag, registry.box(tag)) for tag in plan_tags(registry, plan)]
+            arrivals = BoxSequence(list(range(len(tagged))), scenario.buffer_size, _InOrder())
     mpu = scenario.metres_per_unit
     pallet = PalletState(scenario)
     planner.reset(seed)
@@ -172,7 +205,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
     latencies: list[float] = []
     placed_tags: set[int] = set()
     started = time.monotonic()
-    total = len(scenario.boxes)
+    total = len(scenario.boxes) if plan is None else len(plan)
     bar = tqdm(total=total, desc="deploy", unit="box", disable=not progress)
     try:
         cell = open_cell(calibration, motion.arm, bus, dry_run, can_log)
@@ -240,7 +273,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
                      record["cell"], decision.orientation, record["position_error_mm"], record["yaw_error_deg"])
             bar.update(1)
         q = cell.driver.move(motion.home)
-    except (TagError, MotionError) as exc:
+    except (TagError, MotionError, PlanError) as exc:
         status, refusal = "refused", str(exc)
         log.error("refused: %s", exc)
         cell.safe_stop(SafetyStop(None, f"refused: {exc}"))
@@ -269,6 +302,9 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
         "dry_run": dry_run, "can": str(bus), "can_source": bus.source, "bitrate": bus.bitrate,
         "drive_notes": cell.driver.notes, "can_log": can_log, "duration_s": time.monotonic() - started,
     }
+    if plan is not None:
+        reason = f"{status}: {summary['stop_reason']}" if summary["stop_reason"] else status
+        summary.update(plan_outcome(total, len(done), reason))
     report = {"summary": summary, "placements": placements}
     if picture is not None:
         from hardware.report import save_run_picture

@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from pallet_suite.arm.quiet import import_robosuite, quiet_robosuite
-from pallet_suite.errors import PalletError, PlacementError
+from pallet_suite.errors import PalletError, PlacementError, PlanError
 from pallet_suite.planners.base import Planner, PlanningState
+from pallet_suite.planners.plan_replay import PlanPlanner, plan_outcome
 from pallet_suite.scenario import Scenario
 
 
@@ -47,11 +48,14 @@ def make_env(scenario: Scenario, robot: str, seed: int, video: bool = False, con
                           has_offscreen_renderer=video, use_camera_obs=False, **task_kwargs)
 
 
-def env_info(scenario: Scenario, robot: str, seed: int, controller: dict | None = None) -> str:
+def env_info(scenario: Scenario, robot: str, seed: int, controller: dict | None = None,
+             arrival_order: list[int] | None = None) -> str:
     """The JSON robosuite's hdf5 layout stores to rebuild the env (`robosuite.make(env, **info)`)."""
     info = {"robots": robot, "scenario": scenario.to_dict(), "seed": seed}
     if controller is not None:
         info["controller_configs"] = controller
+    if arrival_order is not None:
+        info["arrival_order"] = arrival_order
     return json.dumps(info)
 
 
@@ -158,11 +162,15 @@ def _gather_demo(raw_dir: str, record: Path, info: str) -> tuple[str | None, str
 def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1, seed: int = 0,
                          robot: str = "UR5e", video: str | None = None, record: str | None = None,
                          progress: bool = True, controller: str | dict | None = None,
-                         video_settings: VideoSettings = VideoSettings(), verbose: bool = False) -> dict:
+                         video_settings: VideoSettings = VideoSettings(), verbose: bool = False,
+                         arrival_order: list[int] | None = None) -> dict:
     """Run `episodes` episodes with the arm doing every placement; per-placement report and summary.
 
     controller: robosuite controller name, JSON file or config (the executor needs OSC_POSE delta
-    arm control); video_settings: camera, size and fps of `video`; verbose: robosuite's own logs.
+    arm control); video_settings: camera, size and fps of `video`; verbose: robosuite's own logs;
+    arrival_order: the order the scenario's boxes arrive in (default: seeded random). With a
+    PlanPlanner the summary says how many of the plan's placements the worst episode executed and,
+    if not all, which one stopped it and why.
     """
     quiet_robosuite(verbose)
     from tqdm import tqdm
@@ -172,7 +180,8 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
     from pallet_suite.physics.oracle import StabilityOracle
 
     controller = controller_config(controller, robot)
-    env = make_env(scenario, robot, seed, video=video is not None, controller=controller, verbose=verbose)
+    env = make_env(scenario, robot, seed, video=video is not None, controller=controller, verbose=verbose,
+                   arrival_order=arrival_order)
     stepper = env
     if record is not None:
         from robosuite.wrappers import DataCollectionWrapper
@@ -192,7 +201,11 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
         planner.reset(seed + episode)
         end = "success"
         while env.remaining > 0:
-            decision = planner.plan(PlanningState(env.pallet, env.buffer))
+            try:
+                decision = planner.plan(PlanningState(env.pallet, env.buffer))
+            except PlanError as exc:  # a replayed plan whose box is not on the buffer
+                end = str(exc)
+                break
             box = env.buffer[decision.slot] if 0 <= decision.slot < len(env.buffer) else None
             if box is None:
                 end = "empty slot"
@@ -230,7 +243,8 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
     demo_path = demo_error = None
     if record is not None:
         stepper.close()
-        demo_path, demo_error = _gather_demo(raw_dir, Path(record), env_info(scenario, robot, seed, controller))
+        demo_path, demo_error = _gather_demo(raw_dir, Path(record),
+                                             env_info(scenario, robot, seed, controller, arrival_order))
     if recorder is not None:
         recorder.close()
     judged = [p for p in placements if p["arm_verdict"] is not None]
@@ -247,4 +261,8 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
         "demo": demo_path, "demo_error": demo_error, "video": video,
         "video_settings": None if video is None else {**video_settings.__dict__, "every_steps": recorder.every},
     }
+    if isinstance(planner, PlanPlanner):
+        worst = min(episode_ends, key=lambda e: e["placed"])
+        summary.update(plan_outcome(len(planner.steps), worst["placed"], f"episode {worst['episode']}: "
+                                    f"{worst['end_reason']}"))
     return {"summary": summary, "episodes": episode_ends, "placements": placements}

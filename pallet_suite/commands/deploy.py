@@ -3,11 +3,14 @@
 On the cell every input (calibration, tag registry, camera, CAN bus, log file, rehearsed fault) is
 checked before the confirmation prompt, so a bad one is one line and exit 2 with nothing moved.
 A run that does not complete exits non-zero after its report: 3 after a safe stop, 1 when refused,
-1 when `--record` was asked for and robosuite saved no demo.
+1 when `--record` was asked for and robosuite saved no demo, 1 when a `--plan` placement was not
+executed. `--plan FILE` replays a plan file on either target instead of a planner; the plan is
+checked as `pallet simulate` checks it before the robot starts, and its scenario is the run's.
 """
 from __future__ import annotations
 
 import json
+from typing import TYPE_CHECKING
 
 import click
 
@@ -16,8 +19,16 @@ from pallet_suite.commands.options import (execution_noise_option, planner_optio
 from pallet_suite.commands.paths import output_file, output_folder
 from pallet_suite.commands.streams import stdout_to_stderr
 
+if TYPE_CHECKING:
+    from pallet_suite.plan import PlanStep
+    from pallet_suite.scenario import Scenario
+
 EXIT_CODES = {"safe_stop": 3, "refused": 1}
 NO_DEMO_EXIT = 1
+PLAN_INCOMPLETE_EXIT = 1
+# Options whose choice a plan file makes itself (parameter name, flag).
+PLAN_FIXES = (("preset", "--preset"), ("scenario_file", "--scenario"), ("planner_name", "--planner"),
+              ("checkpoint", "--checkpoint"))
 
 
 def check_robot(robot: str, verbose: bool) -> None:
@@ -30,8 +41,23 @@ def check_robot(robot: str, verbose: bool) -> None:
         raise PalletError(f"unknown robosuite robot {robot!r} (known: {', '.join(sorted(known))})")
 
 
+def plan_inputs(ctx: click.Context, plan_file: str) -> tuple[Scenario, list[PlanStep]]:
+    """(scenario, steps) of `--plan`, the scenario with --execution-noise/--exact-execution applied;
+    PalletError when an option also chooses the scenario or the planner, or the plan is bad."""
+    from pallet_suite.errors import PalletError
+    from pallet_suite.planners.plan_replay import load_checked_plan
+
+    clashes = [flag for name, flag in PLAN_FIXES if ctx.params.get(name) is not None]
+    if clashes:
+        raise PalletError(f"--plan names its own scenario and placements: drop {' and '.join(clashes)}")
+    scenario, steps = load_checked_plan(plan_file)
+    return scenario.with_execution_noise(ctx.params["execution_noise"]), steps
+
+
 @click.command()
 @click.option("--target", type=click.Choice(["robosuite", "hardware"]), required=True)
+@click.option("--plan", "plan_file", type=click.Path(dir_okay=False), default=None,
+              help="Run this plan file (as `pallet simulate` checks it) instead of a planner; its scenario is used.")
 @scenario_options(default="real")
 @execution_noise_option
 @planner_options
@@ -74,11 +100,16 @@ def check_robot(robot: str, verbose: bool) -> None:
 @click.option("--yes", is_flag=True, help="hardware: skip the confirmation before moving a real arm.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 @click.pass_context
-def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, verify, episodes, seed, robot, video,
+def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, checkpoint, verify, episodes, seed, robot, video,
            record, controller, video_camera, video_size, fps, verbose, camera, calibration_file, tags_file, can_interface, can_channel, bitrate, can_log, dry_run, inject_fault,
            no_pile_check, picture, yes, as_json) -> None:
     """Check plans with a robot: in robosuite (arm physics) or on the cell over CAN."""
     verify = verify if checkpoint else 0  # --verify concerns trained planners; greedy checks by design
+    plan = None
+    if plan_file is not None:
+        from pallet_suite.planners.plan_replay import PlanPlanner
+
+        scenario, plan = plan_inputs(ctx, plan_file)
     with stdout_to_stderr(as_json):  # robosuite and MuJoCo print: --json keeps stdout for the report
         if target == "robosuite":
             from pallet_suite.arm.deploy import VideoSettings, run_robosuite_deploy
@@ -87,10 +118,17 @@ def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, 
             output_folder(record, "--record")
             settings = VideoSettings(video_camera, video_size[0], video_size[1], fps)
             check_robot(robot, verbose)
-            planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
+            order = None
+            if plan is not None:  # the arm's cell holds the plan's boxes, delivered in the plan's order
+                from pallet_suite.planners.plan_replay import arrival_order, plan_boxes
+
+                scenario = plan_boxes(scenario, plan)
+                order, planner = arrival_order(scenario.boxes, plan), PlanPlanner(plan)
+            else:
+                planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
             report = run_robosuite_deploy(scenario, planner, episodes=episodes, seed=seed, robot=robot,
                                           video=video, record=record, progress=not as_json, controller=controller,
-                                          video_settings=settings, verbose=verbose)
+                                          video_settings=settings, verbose=verbose, arrival_order=order)
         else:
             from hardware.can.bus import resolve_bus
             from hardware.deploy import check_inputs, run_hardware_deploy
@@ -102,9 +140,10 @@ def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, 
             calibration = load_calibration(calibration_file)
             registry = load_registry(tags_file)
             fault = FaultPlan.parse(inject_fault) if inject_fault else None
-            check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault)
+            check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault, plan)
             bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
-            planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
+            planner = (PlanPlanner(plan) if plan is not None
+                       else resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify))
             if not dry_run and not yes:
                 click.confirm(f"Move the real arm on {bus} ({bus.bitrate} bit/s, from the {bus.source})?", abort=True)
             report = run_hardware_deploy(scenario, planner, camera=camera, dry_run=dry_run, can_log=can_log,
@@ -123,3 +162,6 @@ def deploy(ctx: click.Context, target: str, scenario, planner_name, checkpoint, 
     if report["summary"].get("demo_error"):
         click.echo(f"error: --record {record}: {report['summary']['demo_error']}", err=True)
         ctx.exit(NO_DEMO_EXIT)
+    if report["summary"].get("plan_not_executed"):
+        click.echo(f"error: --plan {plan_file}: {report['summary']['plan_not_executed']}", err=True)
+        ctx.exit(PLAN_INCOMPLETE_EXIT)

@@ -171,3 +171,64 @@ def test_an_unreachable_place_ends_the_run_refused_with_its_message(real, first_
     assert summary["status"] == "refused"
     assert "outside the workspace" in summary["stop_reason"] or "no IK solution" in summary["stop_reason"]
     assert summary["boxes_placed"] == 0 and summary["stop_joint"] is None
+
+
+SHIPPED_PLAN = "assets/plans/real_three.json"  # two 12x12x8 cartons on the floor, a 12x12x6 on the first
+
+
+def test_cli_dry_run_replays_the_shipped_plan_in_order(tmp_path):
+    log = tmp_path / "plan.log"
+    result = CliRunner().invoke(main, ["deploy", "--target", "hardware", "--plan", SHIPPED_PLAN, "--camera",
+                                       "synthetic", "--dry-run", "--can-log", str(log), "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    summary, placements = report["summary"], report["placements"]
+    assert summary["status"] == "completed" and summary["boxes_placed"] == summary["boxes_total"] == 3
+    assert (summary["plan_placements"], summary["plan_executed"], summary["plan_not_executed"]) == (3, 3, None)
+    assert [(p["tag"], p["cell"], p["orientation"]) for p in placements] == [
+        (0, [0, 0, 0], 0), (1, [12, 0, 0], 0), (2, [0, 0, 8], 0)]
+    assert summary["all_within_tolerance"] and summary["pile_stable"] is True
+    assert log.stat().st_size > 0
+
+
+def test_a_plan_placement_that_cannot_be_executed_is_named(real, fast_calibration, registry, channel):
+    from pallet_suite.planners.plan_replay import PlanPlanner, load_checked_plan
+
+    far = dataclasses.replace(fast_calibration, pallet=Frame2D(np.array([0.7, -0.305, -0.40]), 0.0))
+    _, steps = load_checked_plan(SHIPPED_PLAN)
+    report = run_hardware_deploy(real, PlanPlanner(steps), camera="synthetic", can_interface="virtual",
+                                 can_channel=channel, dry_run=True, can_log=None, seed=0, progress=False,
+                                 calibration=far, registry=registry)
+    summary = report["summary"]
+    assert summary["status"] == "refused" and summary["plan_executed"] == 0
+    assert summary["plan_not_executed"].startswith("placements[0] of 3 and after were not executed: refused: ")
+
+
+def _plan_file(folder, boxes: list[dict], preset: str = "real") -> str:
+    """A plan putting each box of `boxes` on the floor corner cells of the real pallet, in turn."""
+    cells = [[0, 0], [12, 0], [0, 12], [12, 12]]
+    path = folder / "plan.json"
+    path.write_text(json.dumps({"preset": preset, "placements": [
+        {"box": box, "cell": cell, "orientation": 0} for box, cell in zip(boxes, cells)]}))
+    return str(path)
+
+
+HEAVY6 = {"size": [12, 12, 6], "density": 1200, "rigidity": 3}  # one tag in the bundled registry
+
+
+@pytest.mark.parametrize("args,message", [
+    (lambda d: ["--plan", _plan_file(d, [HEAVY6, HEAVY6])],
+     "the plan needs more boxes than tag registry"),
+    (lambda d: ["--plan", _plan_file(d, [HEAVY6]), "--preset", "real"], "drop --preset"),
+    (lambda d: ["--plan", _plan_file(d, [HEAVY6]), "--planner", "dbl"], "drop --planner"),
+    (lambda d: ["--plan", _plan_file(d, [{**HEAVY6, "size": [12, 12, 24]}])], "larger than the pallet"),
+    (lambda d: ["--plan", _plan_file(d, [HEAVY6], preset="quick")], "does not match scenario 'quick'"),
+])
+def test_cli_bad_plans_are_refused_before_the_prompt(args, message, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "clip.mp4").write_bytes(b"")
+    argv = ["deploy", "--target", "hardware", "--camera", "clip.mp4", "--can-interface", "socketcan"] + args(tmp_path)
+    result = CliRunner().invoke(main, argv, input="y\n")
+    assert result.exit_code == 2, result.output
+    assert message in result.output and "Move the real arm" not in result.output
+    assert len(result.output.strip().splitlines()) == 1

@@ -51,6 +51,14 @@ PARK_PITCH = 0.5
 CALM_SPEED = 0.02        # m/s: a released box slower than this has come to rest
 
 
+def _checked_order(order: list[int] | None, count: int) -> list[int] | None:
+    """`arrival_order` as given (None: a seeded random order at each reset); PalletError unless it
+    names each of the `count` boxes once."""
+    if order is not None and sorted(order) != list(range(count)):
+        raise PalletError(f"arrival_order must name each of the {count} boxes once, got {list(order)}")
+    return None if order is None else [int(i) for i in order]
+
+
 def as_scenario(scenario: str | Path | dict | Scenario | None = None, preset: str | None = None) -> Scenario:
     """The task's Scenario from the gym env's keywords: `preset=` a preset name, or `scenario=` a
     Scenario, a scenario mapping (as `Scenario.to_dict()`), a YAML file, or a preset name; neither:
@@ -94,6 +102,9 @@ class Palletize(ManipulationEnv):
             pallet and the next target is picked, so one episode stacks many boxes (done when all
             are on the pallet, unless `ignore_done`). When False, the caller commits
             (`commit_placement`), as the deployment check does after judging the pile.
+        arrival_order (None or list of int): the order in which the infeed delivers the scenario's
+            boxes (indices into `scenario.boxes`), as `pallet deploy --plan` needs; None: a seeded
+            random order at each reset.
         controller_configs (None, str or dict): robosuite composite controller config, or a name
             for `load_composite_controller_config` ("BASIC", default) or a path to its JSON file.
         Other arguments are robosuite's; the defaults are headless, no cameras, OSC pose control.
@@ -123,7 +134,7 @@ class Palletize(ManipulationEnv):
     def __init__(self, robots="UR5e", preset: str | None = None, scenario: str | Path | dict | Scenario | None = None,
                  reward_scale: float | None = 1.0, reward_shaping: bool = True,
                  target_planner: str | TargetPlanner = "dbl", chain_placements: bool = False,
-                 env_configuration="default",
+                 arrival_order: list[int] | None = None, env_configuration="default",
                  controller_configs=None, gripper_types="SuctionGripper", base_types="default",
                  initialization_noise=None, use_camera_obs=False, has_renderer=False,
                  has_offscreen_renderer=False, render_camera="frontview", render_collision_mesh=False,
@@ -136,6 +147,7 @@ class Palletize(ManipulationEnv):
             raise PalletError(f"Palletize takes one single-arm robot, got {len(names)}: {names}")
         self.scenario = as_scenario(scenario, preset)
         self.box_types = self.scenario.boxes
+        self.arrival_order = _checked_order(arrival_order, len(self.box_types))
         self.reward_scale, self.reward_shaping = reward_scale, reward_shaping
         self.chain_placements = chain_placements
         self.target_planner = make_target_planner(target_planner, self.scenario)
@@ -241,7 +253,7 @@ class Palletize(ManipulationEnv):
         # The infeed queue is physical: waiting boxes stand in a row at PARK in arrival order, and
         # the buffer is what stands on the table slots. Everything the buffer does follows from
         # the simulation state, so replaying a demo's actions reproduces every delivery.
-        order = self.rng.permutation(len(self.boxes))
+        order = self.arrival_order if self.arrival_order is not None else self.rng.permutation(len(self.boxes))
         for rank, i in enumerate(order):
             self.set_box_pose(i, PARK + np.array([-PARK_PITCH * rank, 0.0, 0.0]))
         self.sim.forward()

@@ -1,0 +1,52 @@
+"""`pallet deploy --target robosuite --plan FILE`: the arm replays a plan file, and says what it did not execute."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from pallet_suite.boxes import Box
+from pallet_suite.cli import main
+from pallet_suite.errors import PalletError
+
+robosuite = pytest.importorskip("robosuite")
+
+SHIPPED_PLAN = "assets/plans/real_three.json"  # two 12x12x8 cartons on the floor, a 12x12x6 on the first
+HARD8, HARD6 = Box((12, 12, 8), 400, 3), Box((12, 12, 6), 1200, 3)
+
+
+def test_the_arm_replays_the_shipped_plan_in_order():
+    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", SHIPPED_PLAN, "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    summary, rows = report["summary"], report["placements"]
+    assert (summary["plan_placements"], summary["plan_executed"], summary["plan_not_executed"]) == (3, 3, None)
+    assert [(r["cell"], Box.from_dict(r["box"])) for r in rows] == [([0, 0], HARD8), ([12, 0], HARD8),
+                                                                    ([0, 0], HARD6)]
+    assert all(r["arm"]["ok"] and r["arm_verdict"]["stable"] for r in rows)
+    assert report["episodes"][0]["end_reason"] == "success"
+
+
+def test_an_unexecuted_placement_is_reported_and_exits_1(monkeypatch):
+    seen = {}
+
+    def fake(scenario, planner, **kwargs):
+        seen.update(boxes=scenario.boxes, order=kwargs["arrival_order"], steps=planner.steps)
+        summary = {"plan_placements": 3, "plan_executed": 1,
+                   "plan_not_executed": "placements[1] of 3 and after were not executed: episode 0: unstable"}
+        return {"summary": summary, "episodes": [], "placements": []}
+
+    monkeypatch.setattr("pallet_suite.arm.deploy.run_robosuite_deploy", fake)
+    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", SHIPPED_PLAN])
+    assert result.exit_code == 1
+    assert result.stderr.strip().splitlines()[-1] == (
+        f"error: --plan {SHIPPED_PLAN}: placements[1] of 3 and after were not executed: episode 0: unstable")
+    # The arm's cell holds the plan's boxes only, and they arrive in the plan's order.
+    assert sorted(seen["boxes"], key=str) == sorted([HARD8, HARD8, HARD6], key=str)
+    assert [seen["boxes"][i] for i in seen["order"]] == [s.box for s in seen["steps"]]
+
+
+def test_an_arrival_order_that_is_not_a_permutation_is_refused():
+    with pytest.raises(PalletError, match="arrival_order must name each of the 9 boxes once"):
+        robosuite.make("Palletize", robots="UR5e", preset="real", arrival_order=[0, 0, 1])
