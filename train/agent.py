@@ -64,6 +64,7 @@ class AgentConfig:
     hidden: int = 128
     norm_reward: bool = True
     target_kl: float | None = None
+    critic: str = "shared"  # per-cell policy: the critic reads the actor's features ("shared") or its own trunk
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -93,7 +94,7 @@ def _policy(config: AgentConfig, masking: str, policy: str) -> tuple[type | str,
     if policy == "cells":
         if masking != "project":
             raise PalletError("the per-cell policy masks its own logits: use --masking project with --policy cells")
-        return CellPolicy, {}
+        return CellPolicy, {"net": {"critic": config.critic}}
     kwargs = {"features_extractor_class": PalletFeatures,
               "features_extractor_kwargs": {"pallet_dim": config.pallet_dim, "buffer_dim": config.buffer_dim},
               "net_arch": {"pi": [config.hidden], "vf": [config.hidden]}}

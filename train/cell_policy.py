@@ -8,9 +8,12 @@ precision) and the log-probability of the action played is exact. A state where 
 nothing gets a uniform distribution over every action (the env then ends the episode as
 infeasible, as it does for the paper's projection).
 
-The critic has its own trunk of the same shape; its per-cell features are pooled (mean and max
-over allowed cells, then mean and max over option rows) into a value. Keeping the trunks apart
-means a warm-started actor is not disturbed by a freshly initialised value loss.
+The critic pools per-cell features (mean and max over allowed cells, then mean and max over option
+rows) into a value. With `critic="shared"` (the default) those are the actor trunk's features,
+detached: the value loss never reaches the actor, so a warm-started actor is not disturbed by a
+freshly initialised value loss, and the critic costs no convolutions of its own (it was about 45 % of
+a PPO update's compute). `critic="own"` gives the critic its own trunk of the actor's shape, the
+layout the bundled planner was trained with.
 
 Actions stay in the env's MultiDiscrete layout (slot, orientation index, x, y); the flat index is
 ((slot * O + orientation) * L + x) * W + y.
@@ -25,16 +28,23 @@ from stable_baselines3.common.policies import BasePolicy
 from torch import nn
 
 from pallet_suite.cells import CHANNELS
+from pallet_suite.errors import PalletError
 
 MASKED = -1e8
+CRITICS = ("shared", "own")
 
 
 @dataclass(frozen=True)
 class CellNetConfig:
-    """Widths of the actor and critic trunks."""
+    """Widths of the trunk and the value head, and where the critic's per-cell features come from."""
 
     hidden: int = 32
     value_hidden: int = 64
+    critic: str = "shared"
+
+    def __post_init__(self) -> None:
+        if self.critic not in CRITICS:
+            raise PalletError(f"unknown critic {self.critic!r} (known: {', '.join(CRITICS)})")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -53,7 +63,7 @@ class CellActorCritic(nn.Module):
         self.actions, self.grid, self.config = actions, grid, config
         self.actor = _trunk(config.hidden)
         self.logit = nn.Conv2d(config.hidden, 1, 1)
-        self.critic = _trunk(config.hidden)
+        self.critic = _trunk(config.hidden) if config.critic == "own" else None
         self.value = nn.Sequential(nn.Linear(4 * config.hidden, config.value_hidden), nn.ReLU(),
                                    nn.Linear(config.value_hidden, 1))
         # NHWC convolutions run about 1.3-1.6x faster on CPU than NCHW at these widths (oneDNN)
@@ -68,27 +78,29 @@ class CellActorCritic(nn.Module):
         # gathered straight into NHWC layout (one copy): the trunks run channels-last
         x = cells.permute(0, 1, 3, 4, 2)[sample, slot].permute(0, 3, 1, 2)
         cell_mask = allowed[sample, slot]
-        logits_r = self.logit(self.actor(x)).squeeze(1).masked_fill(~cell_mask, MASKED)
+        features = self.actor(x)
+        logits_r = self.logit(features).squeeze(1).masked_fill(~cell_mask, MASKED)
         logits = torch.full((batch, self.actions, length, width), MASKED, dtype=cells.dtype, device=cells.device)
         logits[sample, rows[sample, slot]] = logits_r
         logits = logits.flatten(1)
         nothing = ~used.any(dim=1)
         if nothing.any():
             logits = torch.where(nothing[:, None], torch.zeros_like(logits), logits)
-        return logits, self._value(x, cell_mask, sample, batch)
+        critic_features = features.detach() if self.critic is None else self.critic(x)
+        return logits, self._value(critic_features, cell_mask, sample, batch)
 
-    def _value(self, x: torch.Tensor, cell_mask: torch.Tensor, sample: torch.Tensor, batch: int) -> torch.Tensor:
+    def _value(self, h: torch.Tensor, cell_mask: torch.Tensor, sample: torch.Tensor, batch: int) -> torch.Tensor:
+        """Per-cell critic features h [R, hidden, L, W] pooled over allowed cells, then over each sample's rows."""
         hidden = self.config.hidden
-        pooled = torch.zeros(batch, 4 * hidden, dtype=x.dtype, device=x.device)
+        pooled = h.new_zeros((batch, 4 * hidden))
         if len(sample):
-            h = self.critic(x)
             weight = cell_mask[:, None].to(h.dtype)
             mean = (h * weight).sum(dim=(2, 3)) / weight.sum(dim=(2, 3)).clamp(min=1.0)
             peak = h.masked_fill(~cell_mask[:, None], 0.0).amax(dim=(2, 3))
             row = torch.cat([mean, peak], dim=1)
-            counts = torch.zeros(batch, dtype=x.dtype, device=x.device).index_add_(0, sample, torch.ones_like(sample, dtype=x.dtype))
-            total = torch.zeros(batch, 2 * hidden, dtype=x.dtype, device=x.device).index_add_(0, sample, row)
-            top = torch.zeros(batch, 2 * hidden, dtype=x.dtype, device=x.device).scatter_reduce_(
+            counts = h.new_zeros(batch).index_add_(0, sample, torch.ones_like(sample, dtype=h.dtype))
+            total = h.new_zeros((batch, 2 * hidden)).index_add_(0, sample, row)
+            top = h.new_zeros((batch, 2 * hidden)).scatter_reduce_(
                 0, sample[:, None].expand_as(row), row, "amax", include_self=False)
             pooled = torch.cat([total / counts.clamp(min=1.0)[:, None], top], dim=1)
         return self.value(pooled).squeeze(1)

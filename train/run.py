@@ -93,6 +93,7 @@ class RunConfig:
         data = dict(data)
         data.setdefault("policy", "paper")  # runs from before the per-cell policy
         data["online"] = OnlineMaskConfig.migrate(data.get("online", {}))
+        data["agent"] = {"critic": "own", **data.get("agent", {})}  # runs from before the shared critic
         for key, kind in (("agent", AgentConfig), ("online", OnlineMaskConfig), ("warm", WarmStartConfig)):
             given = data.get(key, {})
             unknown = sorted(set(given) - {f.name for f in fields(kind)})

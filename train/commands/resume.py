@@ -25,6 +25,7 @@ SETTINGS: dict[str, str] = {
     "masking": "masking", "policy": "policy", "warm_start": "warm_start", "demonstrations": "demonstrations",
     "envs": "envs", "record_prob": "record_probability", "n_steps": "agent.n_steps",
     "mask_samples": "online.samples_per_update", "label_workers": "online.label_workers", "mask_net": "online.net",
+    "critic": "agent.critic",
     "labels": "online.labels", "label_backend": "online.label_backend",
     "warm_episodes": "warm.episodes", "dagger_rounds": "warm.dagger_rounds",
 }

@@ -6,6 +6,7 @@ import json
 import click
 
 from pallet_suite.commands.options import execution_noise_option, scenario_options
+from pallet_suite.errors import PalletError
 
 
 @click.command()
@@ -24,6 +25,8 @@ from pallet_suite.commands.options import execution_noise_option, scenario_optio
               help="paper policy: project moves the cell to the nearest feasible one (paper); logits: MaskablePPO.")
 @click.option("--policy", default="cells", show_default=True, type=click.Choice(["cells", "paper"]),
               help="cells: a logit per (slot, orientation, x, y), masked; paper: the factorised MultiDiscrete head.")
+@click.option("--critic", default="shared", show_default=True, type=click.Choice(["shared", "own"]),
+              help="cells policy: the critic reads the actor's features (detached), or has a trunk of its own.")
 @click.option("--warm-start", default="none", show_default=True, type=click.Choice(["none", "greedy"]),
               help="greedy: clone the physics-aware greedy planner (then DAgger) before PPO; the mask still "
                    "starts from scratch.")
@@ -49,10 +52,12 @@ from pallet_suite.commands.options import execution_noise_option, scenario_optio
 @click.option("--ray-address", default=None, envvar="RAY_ADDRESS", show_envvar=True,
               help="With --label-backend ray: join this Ray cluster instead of starting a private instance.")
 @click.option("--json", "as_json", is_flag=True, help="Print the last update's metrics as JSON.")
-def train(scenario, steps, out, resume, seed, mask_name, selection, placement, masking, policy, warm_start,
+def train(scenario, steps, out, resume, seed, mask_name, selection, placement, masking, policy, critic, warm_start,
           demonstrations, warm_episodes, dagger_rounds, mask_net, envs, n_steps, record_prob, mask_samples,
           label_workers, labels, label_backend, ray_address, as_json) -> None:
     """Train a planner; on --resume the settings come from the run folder and only --steps applies."""
+    from dataclasses import replace
+
     import torch
 
     from pallet_suite.commands.paths import output_folder
@@ -62,8 +67,11 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     from train.warm_start import WarmStartConfig
 
     output_folder(out, "--out")
+    source = click.get_current_context().get_parameter_source("critic")
+    if policy != "cells" and source is click.core.ParameterSource.COMMANDLINE:
+        raise PalletError("--critic applies to the per-cell policy only (--policy cells)")
     torch.set_num_threads(1)
-    agent = (AgentConfig.fine_tuning(n_steps, envs) if policy == "cells" else
+    agent = (replace(AgentConfig.fine_tuning(n_steps, envs), critic=critic) if policy == "cells" else
              AgentConfig(n_steps=n_steps, batch_size=min(128, n_steps * envs)))
     config = None if resume else RunConfig(
         scenario=scenario.to_dict(), steps=steps, seed=seed, mask=mask_name, selection=selection,
