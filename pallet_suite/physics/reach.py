@@ -1,18 +1,36 @@
 """Which boxes a stability check simulates: the affected-set rules, numpy over the pile.
 
-Two rules pick the free boxes; both hold the free boxes' close neighbours as fixed walls and leave
+Three rules pick the free boxes; all hold the free boxes' close neighbours as fixed walls and leave
 the rest of the pile out.
 
 - `support`: every box under the new one, transitively, and every box resting (transitively) on
   those. Exact, but on a staggered pile (each box on four below it) it frees the whole pile, and
   one MuJoCo step of 64 free boxes costs ~40-100 ms.
-- `load` (default): the zone of influence of the new load. Each box hands the load it carries to
-  its supporters in proportion to the contact area (statics of a box on several supports); a box
+- `load` (the oracle's default): the zone of influence of the new load. Each box hands the load it
+  carries to its supporters in proportion to the contact area (statics of a box on several supports); a box
   below the new one is free if its share of the new box's weight is at least REACH of its crush
   capacity, because only the crush lid can move a fully supported box, and it gives way at its
   capacity. The new box's own supporters are always free (it may tip them), and so is everything
   resting on a free box, so free boxes carry their exact loads. A box loaded below REACH of its
   capacity stays at its settled pose, a fixed support.
+- `crush` (the labeller's): `load`, freeing a loaded box only if it may move: its lid may give way (its
+  dead load plus IMPACT times the new box's whole weight reaches its crush capacity) or its bottom
+  is not fully supported. The dead load is what its top's contacts carry in the settled pile
+  (`top_load`, measured by the oracle: the area share misjudges how a box on several supports
+  spreads its weight, by up to half a soft box's capacity on the bench piles); for a pile that is
+  not at rest (NaN loads: boxes put down without settling, whose contacts carry nothing) it is the
+  weights above handed down by contact area. A fully supported box whose lid holds (dry friction)
+  stays where it is, with everything under it, so it is a fixed support. On a 64-box staggered pile
+  of soft boxes only the most loaded bottom boxes and those overhanging the pile's edge qualify.
+  The rule judges piles; it does not build them (see `oracle.top_loads`).
+
+Under the load and crush rules most free boxes are free only because they rest on a loaded box;
+they are not loaded appreciably themselves, carry no box the check needs, and do not touch the new
+box. Such a box only presses on the boxes under it with its dead weight, so `carried` names them and
+the oracle can replace each by that pressure (the contact wrench it applies at the settled pile,
+held constant) instead of simulating it. Simulated boxes per check on a 64-box staggered pile
+(mean / max): load 19.5 / 33, load with static loads 13.7 / 23, crush 8.4 / 26, crush with static
+loads 6.6 / 17.
 """
 from __future__ import annotations
 
@@ -21,8 +39,12 @@ import numpy as np
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.scene import GRAVITY, box_physics
 
-REACHES = ("load", "support")
+REACHES = ("load", "crush", "support")
 REACH = 0.05  # a share of the new weight under this fraction of a box's crush capacity leaves the box fixed
+# The new box starts resting on its supports, so its weight comes on at once: a load applied suddenly
+# presses at most twice its static value (an undamped spring's overshoot; MuJoCo's contacts are damped).
+# The rule also takes the whole weight, not the box's share of it, so the share estimate cannot err low.
+IMPACT = 2.0
 
 
 def _boxes(state: PalletState, placed: PlacedBox) -> tuple[np.ndarray, np.ndarray]:
@@ -72,8 +94,32 @@ def _hand_down(areas: np.ndarray, weights: np.ndarray, heights: np.ndarray) -> n
     return load
 
 
-def affected(state: PalletState, placed: PlacedBox, reach: str = "load") -> tuple[list[int], list[int]]:
-    """(free, fixed) pile indices for judging `placed` under the `reach` rule (see the module doc)."""
+def _loaded(state: PalletState, placed: PlacedBox, cells: np.ndarray, extents: np.ndarray, areas: np.ndarray,
+            carries: np.ndarray, supporters: np.ndarray, top_load: np.ndarray | None) -> np.ndarray:
+    """bool[n]: boxes under `placed` whose share of its weight reaches REACH of their crush capacity and,
+    with `top_load` (N per box), that may move under it: their lid may give way, or their bottom is
+    not fully supported (they may rock or tip)."""
+    n = len(state.placed)
+    below = _closure_down(carries, supporters)
+    capacity = np.array([box_physics(state.scenario, b.box, b.orientation).crush_capacity_n
+                         for b in state.placed]).reshape(n)
+    weight = np.zeros(n + 1)
+    weight[n] = box_physics(state.scenario, placed.box, placed.orientation).mass * GRAVITY
+    share = _hand_down(areas, weight, cells[:, 2])[:n]
+    loaded = below & (share >= REACH * capacity)
+    if top_load is not None:
+        pile = np.array([box_physics(state.scenario, b.box, b.orientation).mass * GRAVITY for b in state.placed])
+        dead = top_load if np.isfinite(top_load).all() else _hand_down(areas, np.append(pile, 0.0), cells[:, 2])[:n]
+        footprint = extents[:n, 0] * extents[:n, 1]
+        resting = (cells[:n, 2] == 0) | (areas[:n, :n].sum(axis=1) >= footprint)
+        loaded &= (dead + IMPACT * weight[n] >= capacity) | ~resting
+    return loaded
+
+
+def affected(state: PalletState, placed: PlacedBox, reach: str = "load",
+             top_load: np.ndarray | None = None) -> tuple[list[int], list[int]]:
+    """(free, fixed) pile indices for judging `placed` under the `reach` rule (see the module doc);
+    `crush` needs `top_load`, the load (N) each box's top bears in the settled pile."""
     n = len(state.placed)
     cells, extents = _boxes(state, placed)
     areas = support_areas(cells, extents)
@@ -81,17 +127,37 @@ def affected(state: PalletState, placed: PlacedBox, reach: str = "load") -> tupl
     supporters = areas[n, :n] > 0
     if reach == "support":
         free = _closure_up(carries, _closure_down(carries, supporters))
-    elif reach == "load":
-        below = _closure_down(carries, supporters)
-        capacity = np.array([box_physics(state.scenario, b.box, b.orientation).crush_capacity_n for b in state.placed])
-        weight = np.zeros(n + 1)
-        weight[n] = box_physics(state.scenario, placed.box, placed.orientation).mass * GRAVITY
-        share = _hand_down(areas, weight, cells[:, 2])[:n]
-        loaded = below & (share >= REACH * capacity.reshape(n))
-        free = _closure_up(carries, supporters | loaded)
+    elif reach in ("load", "crush"):
+        if (reach == "crush") != (top_load is not None):
+            raise ValueError("the crush rule, and only it, takes the settled top loads")
+        free = _closure_up(carries, supporters | _loaded(state, placed, cells, extents, areas, carries, supporters,
+                                                         top_load))
     else:
         raise ValueError(f"reach must be one of {REACHES}, got {reach!r}")
     near = (_overlaps(cells, extents) > -1).all(axis=2)[:n]  # touching or overlapping along every axis
     judged = np.append(free, True)
     fixed = ~free & near[:, judged].any(axis=1)
     return np.flatnonzero(free).tolist(), np.flatnonzero(fixed).tolist()
+
+
+def carried(state: PalletState, placed: PlacedBox, free: list[int], top_load: np.ndarray | None = None) -> list[int]:
+    """The boxes of `free` (a `load` or, with `top_load`, `crush` free set) that only load the rest with
+    their dead weight.
+
+    The check needs every box the new one may tip (resting, transitively, on its supporters), every
+    loaded box (it may crush), every box touching the new one, and every free box one of those rests
+    on; the rest of `free` carries none of them, so it only presses on what it rests on.
+    """
+    n = len(state.placed)
+    cells, extents = _boxes(state, placed)
+    areas = support_areas(cells, extents)
+    carries = areas[:n, :n] > 0
+    supporters = areas[n, :n] > 0
+    in_free = np.zeros(n, dtype=bool)
+    in_free[free] = True
+    touching = (_overlaps(cells, extents) > -1).all(axis=2)[n, :n]
+    needed = (_closure_up(carries, supporters) | _loaded(state, placed, cells, extents, areas, carries, supporters,
+                                                         top_load)
+              | touching) & in_free
+    needed = _closure_down(carries & in_free, needed)  # what they rest on, within the free set
+    return np.flatnonzero(in_free & ~needed).tolist()
