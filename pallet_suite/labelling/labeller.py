@@ -7,10 +7,14 @@ with the scenario's placement noise, `draws` times, and the rule (all | majority
 
 Noise for cell (x, y) comes from a generator seeded by (seed, x, y), so a map does not depend on
 the order in which cells are visited, on batching or on the worker that labels it. The fast path
-compiles one `CheckScene` per distinct scene (free set, fixed set and the new box's supporters,
-which is all a scene depends on for a given box) and reruns it for every cell that shares it; the
-plain path asks `StabilityOracle.judge` per cell. Both run the same model from the same state, so
-their labels are the same (tests/labelling/test_labeller.py checks it).
+compiles one `CheckScene` per distinct scene (free, fixed and carried sets and the new box's
+supporters, which is all a scene depends on for a given box) and reruns it for every cell that
+shares it; the plain path asks `StabilityOracle.judge` per cell. Both run the same model from the
+same state, so their labels are the same (tests/labelling/test_labeller.py checks it).
+
+`Labeller.for_scenario` judges with the crush rule and static loads (`pallet_suite.physics.reach`),
+which simulate ~7 boxes per check where the oracle's load rule simulates ~20 on a 64-box
+staggered pile; tests/physics/test_fast_checks.py holds them to the load rule's labels.
 """
 from __future__ import annotations
 
@@ -21,7 +25,7 @@ import numpy as np
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
 from pallet_suite.pallet import PalletState
-from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle, affected_sets
+from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle
 from pallet_suite.physics.world import release_pose
 
 MIN_SUPPORT = 0.25
@@ -101,7 +105,9 @@ class Labeller:
     @classmethod
     def for_scenario(cls, scenario, config: LabelConfig = LabelConfig(), settle: SettleConfig = SettleConfig(),
                      fast: bool = True) -> "Labeller":
-        return cls(StabilityOracle(scenario, settle), config, fast)
+        """A labeller judging with the crush rule and static loads (the oracle's default load rule, which
+        simulates every box it frees, is the reference: `pallet bench labels` reports the agreement)."""
+        return cls(StabilityOracle(scenario, settle, reach="crush", static_loads=True), config, fast)
 
     def label(self, state: PalletState, box: Box, orientation: int, seed: int = 0,
               cells: np.ndarray | None = None) -> LabelMap:
@@ -135,9 +141,9 @@ class Labeller:
         """A function rng -> Verdict for one cell: a shared compiled scene (fast) or the oracle (plain)."""
         if not self.fast:
             return lambda rng: self.oracle.judge(state, placed, rng)
-        free, fixed = affected_sets(state, placed, everything=self.oracle.simulate_all)
-        key = (tuple(free), tuple(fixed), tuple(state.supporters(placed)))
+        free, fixed, carried = self.oracle.parts(state, placed)
+        key = (tuple(free), tuple(fixed), tuple(carried), tuple(state.supporters(placed)))
         scene = scenes.get(key)
         if scene is None:
-            scene = scenes[key] = CheckScene(state, placed, free, fixed, self.oracle.settle)
+            scene = scenes[key] = CheckScene(state, placed, free, fixed, self.oracle.settle, carried)
         return lambda rng: scene.run(release_pose(state, placed, rng))
