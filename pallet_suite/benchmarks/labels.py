@@ -1,6 +1,9 @@
 """`pallet bench labels`: seconds per 25 x 25 map on one core, simulations per map, 2-worker speed-up.
 
 States come from mid-episode random play on the paper preset (see pallet_suite.labelling.states).
+The labeller judges with the crush rule and static loads; each random-play map is also labelled by
+the oracle's load rule, which simulates every box it frees (the reference), for the time and the
+share of simulated cells whose labels agree.
 Serial figures are the labelling process's CPU seconds (one core; robust to other load on the
 machine), with wall seconds beside them; the speed-up is wall time of a warm 1-worker pool over a
 warm 2-worker pool and is only meaningful on an otherwise idle machine (the config records the load).
@@ -16,6 +19,7 @@ from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.farm import LabelFarm
 from pallet_suite.labelling.labeller import Labeller
 from pallet_suite.labelling.states import mid_episode_queries
+from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.physics.piles import staggered_pile
 from pallet_suite.scenario import load_scenario
 
@@ -46,38 +50,44 @@ def _farm_seconds(scenario, records: list[Record], workers: int) -> float:
 
 
 def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
-    """Label `repeats` random-play maps serially (fast and plain paths), then with 1 and 2 workers."""
+    """Label `repeats` random-play maps serially (fast, plain and reference), then with 1 and 2 workers."""
     maps = repeats or DEFAULT_MAPS
     load = os.getloadavg()[0]
     scenario = load_scenario(preset="paper")
     queries = mid_episode_queries(scenario, maps, seed)
-    timings: dict[bool, list[float]] = {True: [], False: []}
+    labellers = {"fast": Labeller.for_scenario(scenario), "plain": Labeller.for_scenario(scenario, fast=False),
+                 "reference": Labeller(StabilityOracle(scenario))}
+    timings: dict[str, list[float]] = {name: [] for name in labellers}
     wall = []
-    sims, agree = [], 0
+    sims, agree, same_cells, simulated = [], 0, 0, 0
     for query in queries:
         results = {}
-        for fast in (True, False):
-            labeller = Labeller.for_scenario(scenario, fast=fast)
+        for name, labeller in labellers.items():
             start, start_wall = time.process_time(), time.perf_counter()
-            results[fast] = labeller.label(query.state, query.box, query.orientation, query.seed)
-            timings[fast].append(time.process_time() - start)
-            if fast:
+            results[name] = labeller.label(query.state, query.box, query.orientation, query.seed)
+            timings[name].append(time.process_time() - start)
+            if name == "fast":
                 wall.append(time.perf_counter() - start_wall)
-        sims.append(results[True].sims)
-        agree += bool((results[True].feasible == results[False].feasible).all())
+        fast = results["fast"]
+        sims.append(fast.sims)
+        agree += bool((fast.feasible == results["plain"].feasible).all())
+        same_cells += int((fast.feasible == results["reference"].feasible)[fast.simulated].sum())
+        simulated += int(fast.simulated.sum())
     records = [Record(i, q) for i, q in enumerate(queries)]
     one, two = _farm_seconds(scenario, records, 1), _farm_seconds(scenario, records, 2)
     metrics = {
-        "label_map_s_median": float(np.median(timings[True])),
+        "label_map_s_median": float(np.median(timings["fast"])),
         "label_map_wall_s_median": float(np.median(wall)),
-        "label_map_plain_s_median": float(np.median(timings[False])),
+        "label_map_plain_s_median": float(np.median(timings["plain"])),
+        "label_map_reference_s_median": float(np.median(timings["reference"])),
+        "simulated_cells_as_reference_fraction": same_cells / max(simulated, 1),
         "label_speedup_2_workers": one / two,
         "sims_per_map_median": float(np.median(sims)),
         "fast_equals_plain_fraction": agree / maps,
     }
     metrics.update(pile_size_seconds(scenario))
     config = {"preset": "paper", "maps": maps, "staggered": "6x6x4 soft boxes, layers one cell apart, same box labelled", "seed": seed, "boxes_on_pallet_median":
-              float(np.median([len(q.state.placed) for q in queries])), "draws": 1, "rule": "all",
+              float(np.median([len(q.state.placed) for q in queries])), "draws": 1, "rule": "all", "reach": "crush, static loads (reference: load)",
               "serial": "one process, one core", "farm": "process pool, 1 vs 2 workers, warm", "cpus": os.cpu_count(),
               "load_average_1min_at_start": load,
               "load_average_1min_at_end": os.getloadavg()[0]}
