@@ -117,14 +117,6 @@ def released_pose(calibration: Calibration, placed: PlacedBox, tool_position: np
     return np.array([*local, math.cos(yaw_offset / 2), 0.0, 0.0, math.sin(yaw_offset / 2), 0.0])
 
 
-class _InOrder:
-    """Stands in for BoxSequence's random generator so that boxes arrive in the order given (a plan's)."""
-
-    @staticmethod
-    def permutation(count: int) -> np.ndarray:
-        return np.arange(count)
-
-
 def plan_tags(registry: TagRegistry, steps: Sequence[PlanStep]) -> list[int]:
     """A tag id per plan step, the lowest free one whose box is the step's; TagError when the registry
     has too few boxes of a kind for the plan (each tag is one physical box, placed once)."""
@@ -195,7 +187,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
             arrivals = BoxSequence(list(range(len(tagged))), scenario.buffer_size, rng)
         else:
             tagged = [(tag, registry.box(tag)) for tag in plan_tags(registry, plan)]
-            arrivals = BoxSequence(list(range(len(tagged))), scenario.buffer_size, _InOrder())
+            arrivals = BoxSequence(list(range(len(tagged))), scenario.buffer_size, None)
     mpu = scenario.metres_per_unit
     pallet = PalletState(scenario)
     planner.reset(seed)

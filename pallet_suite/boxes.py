@@ -73,14 +73,15 @@ class Box:
 
 
 class BoxSequence:
-    """The boxes of one episode in a seeded random arrival order, seen through a buffer of N slots.
+    """The boxes of one episode in a seeded random arrival order (or, without `rng`, in the order
+    given: a plan's), seen through a buffer of N slots.
 
     The buffer is refilled from the queue after every pick, so a slot keeps its index until used;
     an empty slot is `None` once the queue runs dry.
     """
 
-    def __init__(self, boxes: Sequence[Box], buffer_size: int, rng: np.random.Generator) -> None:
-        order = rng.permutation(len(boxes))
+    def __init__(self, boxes: Sequence[Box], buffer_size: int, rng: np.random.Generator | None) -> None:
+        order = np.arange(len(boxes)) if rng is None else rng.permutation(len(boxes))
         self._queue: list[Box] = [boxes[i] for i in order]
         self._buffer: list[Box | None] = [None] * buffer_size
         self._next = 0

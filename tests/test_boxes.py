@@ -36,3 +36,10 @@ def test_sequence_is_seeded_and_buffer_refills(paper):
     assert sum(b is not None for b in seq.buffer) == 2
     with pytest.raises(PalletError, match="empty"):
         seq.take(4)
+
+
+def test_sequence_without_rng_keeps_the_order_given(paper):
+    boxes = list(paper.box_types) * 2
+    sequence = BoxSequence(boxes, 1, None)
+    taken = [sequence.take(0) for _ in range(len(boxes))]
+    assert taken == boxes
