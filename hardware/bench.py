@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from hardware.motion.calibration import load_calibration, rot_z
+from pallet_suite.hardware.motion.calibration import load_calibration, rot_z
 
 SIZES = {"640x480": (640, 480), "1280x720": (1280, 720)}
 PLANNER = "greedy"
@@ -22,10 +22,10 @@ def _median_ms(samples: list[float]) -> float:
 
 def bench_tag_detection(repeats: int, seed: int) -> dict[str, float]:
     """Detect-plus-pose time for one tag 0.5 m in front of the calibrated camera, scaled to each frame size."""
-    from hardware.camera.synthetic import SyntheticCamera, TagPlacement
-    from hardware.deploy import camera_intrinsics
-    from hardware.tags.detect import TagDetector
-    from hardware.tags.registry import load_registry
+    from pallet_suite.hardware.camera.synthetic import SyntheticCamera, TagPlacement
+    from pallet_suite.hardware.deploy import camera_intrinsics
+    from pallet_suite.hardware.tags.detect import TagDetector
+    from pallet_suite.hardware.tags.registry import load_registry
 
     registry = load_registry()
     detector = TagDetector(registry.tag_size)
@@ -52,11 +52,11 @@ ACCURACY_FRAMES = 30
 
 def bench_tag_accuracy(seed: int) -> dict[str, float]:
     """Position median (mm) and rotation p90 (deg) of tag poses on clean 640x480 frames at ~0.7 m."""
-    from hardware.camera.synthetic import SyntheticCamera
-    from hardware.deploy import camera_intrinsics
-    from hardware.tags.accuracy import pose_errors
-    from hardware.tags.detect import TagDetector
-    from hardware.tags.registry import load_registry
+    from pallet_suite.hardware.camera.synthetic import SyntheticCamera
+    from pallet_suite.hardware.deploy import camera_intrinsics
+    from pallet_suite.hardware.tags.accuracy import pose_errors
+    from pallet_suite.hardware.tags.detect import TagDetector
+    from pallet_suite.hardware.tags.registry import load_registry
 
     registry = load_registry()
     camera = SyntheticCamera(camera_intrinsics(load_calibration()), registry.tag_size, noise_std=0.0,
@@ -70,9 +70,9 @@ def bench_sdo(repeats: int) -> float:
     import canopen
     from canopen.profiles.p402 import BaseNode402
 
-    from hardware.can.bus import NOTIFIER_CYCLE_S
-    from hardware.can.cia402 import DRIVE_EDS
-    from hardware.sim.drive import SimulatedDrive
+    from pallet_suite.hardware.can.bus import NOTIFIER_CYCLE_S
+    from pallet_suite.hardware.can.cia402 import DRIVE_EDS
+    from pallet_suite.hardware.sim.drive import SimulatedDrive
 
     channel = f"bench-{time.monotonic_ns()}"
     drive_net, master_net = canopen.Network(), canopen.Network()
@@ -99,8 +99,8 @@ def bench_plan(repeats: int, seed: int) -> dict[str, float]:
     """Planner decision plus IK of the six waypoints, per box of the `real` preset, over `repeats` episodes."""
     import torch
 
-    from hardware.deploy import released_pose
-    from hardware.motion.plan import MotionPlanner, ToolPose
+    from pallet_suite.hardware.deploy import released_pose
+    from pallet_suite.hardware.motion.plan import MotionPlanner, ToolPose
     from pallet_suite.boxes import BoxSequence
     from pallet_suite.errors import PlacementError
     from pallet_suite.pallet import PalletState

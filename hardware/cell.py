@@ -9,14 +9,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hardware.can.arm import ArmDriver
-from hardware.can.bus import BusConfig, CanLink
-from hardware.can.suction import SuctionGripper
-from hardware.errors import BusError, SafetyStop
-from hardware.motion.arm_model import ArmModel
-from hardware.motion.calibration import Calibration
-from hardware.safety import TargetGuard
-from hardware.sim.arm import SimulatedArm
+from pallet_suite.hardware.can.arm import ArmDriver
+from pallet_suite.hardware.can.bus import BusConfig, CanLink
+from pallet_suite.hardware.can.suction import SuctionGripper
+from pallet_suite.hardware.errors import BusError, SafetyStop
+from pallet_suite.hardware.motion.arm_model import ArmModel
+from pallet_suite.hardware.motion.calibration import Calibration
+from pallet_suite.hardware.safety import TargetGuard
+from pallet_suite.hardware.sim.arm import SimulatedArm
 
 
 @dataclass

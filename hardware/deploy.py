@@ -17,17 +17,17 @@ import can
 import numpy as np
 from tqdm import tqdm
 
-from hardware.camera.base import FrameSource, Intrinsics
-from hardware.can.bus import check_log_path, resolve_bus
-from hardware.cell import open_cell
-from hardware.errors import CameraError, HardwareError, MotionError, SafetyStop, TagError
-from hardware.motion.calibration import Calibration, load_calibration
-from hardware.motion.plan import MotionPlanner
-from hardware.pile import Executed, judge_pile
-from hardware.sim.faults import CAMERA_KINDS, FaultPlan
-from hardware.tags.buffer import read_buffer
-from hardware.tags.detect import TagDetector
-from hardware.tags.registry import TagRegistry, load_registry
+from pallet_suite.hardware.camera.base import FrameSource, Intrinsics
+from pallet_suite.hardware.can.bus import check_log_path, resolve_bus
+from pallet_suite.hardware.cell import open_cell
+from pallet_suite.hardware.errors import CameraError, HardwareError, MotionError, SafetyStop, TagError
+from pallet_suite.hardware.motion.calibration import Calibration, load_calibration
+from pallet_suite.hardware.motion.plan import MotionPlanner
+from pallet_suite.hardware.pile import Executed, judge_pile
+from pallet_suite.hardware.sim.faults import CAMERA_KINDS, FaultPlan
+from pallet_suite.hardware.tags.buffer import read_buffer
+from pallet_suite.hardware.tags.detect import TagDetector
+from pallet_suite.hardware.tags.registry import TagRegistry, load_registry
 from pallet_suite.boxes import BoxSequence
 from pallet_suite.errors import PlacementError, PlanError
 from pallet_suite.pallet import PalletState, PlacedBox
@@ -36,7 +36,7 @@ from pallet_suite.planners.base import Planner, PlanningState
 from pallet_suite.planners.plan_replay import PlanPlanner, arrival_order, plan_outcome
 from pallet_suite.scenario import Scenario
 
-log = logging.getLogger("hardware.deploy")
+log = logging.getLogger(__name__)
 
 
 def camera_intrinsics(calibration: Calibration) -> Intrinsics:
@@ -49,14 +49,14 @@ def camera_intrinsics(calibration: Calibration) -> Intrinsics:
 def open_camera(camera: str, calibration: Calibration, registry: TagRegistry, seed: int) -> FrameSource:
     """`synthetic`, `realsense`, a RealSense recording (.bag/.db3), or anything OpenCV's VideoCapture opens."""
     if camera == "synthetic":
-        from hardware.camera.synthetic import SyntheticCamera
+        from pallet_suite.hardware.camera.synthetic import SyntheticCamera
 
         return SyntheticCamera(camera_intrinsics(calibration), registry.tag_size, seed=seed)
     if camera == "realsense" or Path(camera).suffix.lower() in (".bag", ".db3"):
-        from hardware.camera.realsense import RealSenseSource
+        from pallet_suite.hardware.camera.realsense import RealSenseSource
 
         return RealSenseSource(None if camera == "realsense" else camera)
-    from hardware.camera.opencv import VideoCaptureSource
+    from pallet_suite.hardware.camera.opencv import VideoCaptureSource
 
     return VideoCaptureSource(camera, camera_intrinsics(calibration))
 
@@ -179,7 +179,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
     rng = np.random.default_rng(seed)
     conveyor = arrivals = None
     if camera == "synthetic":
-        from hardware.sim.conveyor import SimulatedConveyor
+        from pallet_suite.hardware.sim.conveyor import SimulatedConveyor
 
         conveyor = SimulatedConveyor(calibration, source, scenario.metres_per_unit, rng)
         if plan is None:
@@ -299,7 +299,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
         summary.update(plan_outcome(total, len(done), reason))
     report = {"summary": summary, "placements": placements}
     if picture is not None:
-        from hardware.report import save_run_picture
+        from pallet_suite.hardware.report import save_run_picture
 
         summary["picture"] = str(save_run_picture(report, scenario, picture))
     return report

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hardware.errors import SafetyStop
-from hardware.motion.arm_model import ArmModel
+from pallet_suite.hardware.errors import SafetyStop
+from pallet_suite.hardware.motion.arm_model import ArmModel
 
 
 @dataclass(frozen=True)

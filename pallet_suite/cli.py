@@ -29,9 +29,9 @@ COMMANDS: dict[str, str] = {
     "deploy": "pallet_suite.commands.deploy:deploy",
     "replay": "pallet_suite.commands.replay:replay",
     "bench": "pallet_suite.commands.bench:bench",
-    "train": "train.commands.train:train",
-    "plot": "train.commands.plot:plot",
-    "mask-train": "train.commands.mask_train:mask_train",
+    "train": "pallet_suite.train.commands.train:train",
+    "plot": "pallet_suite.train.commands.plot:plot",
+    "mask-train": "pallet_suite.train.commands.mask_train:mask_train",
 }
 DEBUG_VARIABLE = "PALLET_DEBUG"
 INPUT_ERROR, INTERNAL_ERROR = 2, 1

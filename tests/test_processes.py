@@ -21,7 +21,7 @@ from pallet_suite.labelling.farm import LabelFarm
 from pallet_suite.labelling.states import mid_episode_queries
 from pallet_suite.planners.registry import make_planner
 from pallet_suite.scenario import load_scenario
-from train.envs import EnvSpec, make_vec_env
+from pallet_suite.train.envs import EnvSpec, make_vec_env
 
 scenario = load_scenario(preset="quick")
 venv = make_vec_env(EnvSpec(scenario, mask="heuristic"), envs=2, seed=0)

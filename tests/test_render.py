@@ -75,7 +75,7 @@ def test_gif_plays_at_the_asked_rate_and_size(quick, tmp_path):
 def test_training_plot_is_a_labelled_2x2_figure(tmp_path):
     import csv
 
-    from train.plots import PANELS, plot_runs
+    from pallet_suite.train.plots import PANELS, plot_runs
 
     run = tmp_path / "run"
     run.mkdir()

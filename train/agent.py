@@ -1,8 +1,8 @@
 """Building, saving and restoring the agent: SB3 PPO (or sb3-contrib MaskablePPO) with one of two policies.
 
-- `cells` (default): the per-cell policy (`train.cell_policy`), one categorical over every
+- `cells` (default): the per-cell policy (`pallet_suite.train.cell_policy`), one categorical over every
   (slot, orientation, x, y) with the mask applied to the logits; it reads the per-cell
-  observation (`train.cell_obs`).
+  observation (`pallet_suite.train.cell_obs`).
 - `paper`: the paper's factorised head, one categorical per MultiDiscrete dimension (SB3's
   MultiCategorical over the 61 logits of the paper grid) on the 3D-CNN + MLP features extractor.
   The released code instead drew a Gaussian over the logits and took an argmax, which makes the
@@ -35,10 +35,10 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from pallet_suite.atomic import atomic_write
 from pallet_suite.errors import CheckpointError, PalletError
-from train.cell_policy import CellPolicy
-from train.checkpoint import NORMALIZER_FILE, POLICY_FILE, refuse_legacy
-from train.checkpoint import POLICY_OPTIMIZER_FILE as OPTIMIZER_FILE
-from train.features import PalletFeatures
+from pallet_suite.train.cell_policy import CellPolicy
+from pallet_suite.train.checkpoint import NORMALIZER_FILE, POLICY_FILE, refuse_legacy
+from pallet_suite.train.checkpoint import POLICY_OPTIMIZER_FILE as OPTIMIZER_FILE
+from pallet_suite.train.features import PalletFeatures
 
 MASKINGS = ("project", "logits")
 POLICIES = ("cells", "paper")

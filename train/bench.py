@@ -17,9 +17,9 @@ import numpy as np
 import torch
 
 from pallet_suite.scenario import load_scenario
-from train.agent import AgentConfig
-from train.online_mask import OnlineMaskConfig
-from train.run import RunConfig, TrainingRun
+from pallet_suite.train.agent import AgentConfig
+from pallet_suite.train.online_mask import OnlineMaskConfig
+from pallet_suite.train.run import RunConfig, TrainingRun
 
 STEPS, N_STEPS = 128, 64
 

@@ -11,7 +11,7 @@ is split between identical choices. The observation is
 
 K is the most distinct options a buffer of this scenario can hold. With the learned mask the env
 process fills `allowed` with the geometric fit only, and the main process narrows it with the
-network (`train.online_mask.CellMaskVecEnv`), so no weights live in the env processes.
+network (`pallet_suite.train.online_mask.CellMaskVecEnv`), so no weights live in the env processes.
 """
 from __future__ import annotations
 

@@ -18,8 +18,8 @@ from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.planners.options import give_up
 from pallet_suite.planners.verify import verify_candidates
 from pallet_suite.scenario import Scenario
-from train.cell_obs import CellObserver
-from train.cell_policy import CellPolicy
+from pallet_suite.train.cell_obs import CellObserver
+from pallet_suite.train.cell_policy import CellPolicy
 
 
 class CellPolicyPlanner(Planner):

@@ -1,6 +1,6 @@
 """The per-cell policy: a logit for every (slot, orientation, x, y), one categorical over all of them.
 
-Each option row of the observation (`train.cell_obs`) goes through the same small fully
+Each option row of the observation (`pallet_suite.train.cell_obs`) goes through the same small fully
 convolutional actor: 1x1 convolutions read the option's channels at each cell, one 3x3
 convolution adds the neighbourhood, and a 1x1 head gives the cell's logit. Cells the mask does not
 allow get a logit of `MASKED` before the softmax, so their probability is zero (to float

@@ -29,8 +29,8 @@ from pallet_suite.labelling.states import Query
 from pallet_suite.masks.base import MaskProvider
 from pallet_suite.pallet import PalletState
 from pallet_suite.scenario import Scenario
-from train.cell_obs import CellObservation
-from train.mask_dataset import RecordingPolicy
+from pallet_suite.train.cell_obs import CellObservation
+from pallet_suite.train.mask_dataset import RecordingPolicy
 
 MASKS = ("online", "heuristic", "none", "physics")
 POLICIES = ("cells", "paper")

@@ -19,9 +19,9 @@ from pallet_suite.labelling.labeller import Labeller
 from pallet_suite.labelling.states import Query, random_play
 from pallet_suite.masks.learned import encoding_for, new_model
 from pallet_suite.scenario import Scenario
-from train.mask_dataset import MaskDataset
-from train.mask_plots import plot_curves, plot_size_curve, write_history
-from train.mask_training import TrainConfig, evaluate, train_mask
+from pallet_suite.train.mask_dataset import MaskDataset
+from pallet_suite.train.mask_plots import plot_curves, plot_size_curve, write_history
+from pallet_suite.train.mask_training import TrainConfig, evaluate, train_mask
 
 _LABELLER: Labeller | None = None
 

@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 
 from pallet_suite.labelling.dataset import Record  # noqa: E402
 from pallet_suite.masks.learned import LearnedMask  # noqa: E402
-from train.mask_training import EpochMetrics  # noqa: E402
+from pallet_suite.train.mask_training import EpochMetrics  # noqa: E402
 
 
 def write_history(history: Sequence[EpochMetrics], path: str | Path) -> Path:

@@ -36,7 +36,7 @@ from pallet_suite.masks.cellnet import CellEncoding, CellMaskNet, decided
 from pallet_suite.masks.learned import (CORNER_CHANNELS, SIZE_CHANNELS, Encoding, MaskEncoding, MaskNet,
                                         save_checkpoint)
 from pallet_suite.scenario import Scenario
-from train.mask_dataset import MaskDataset
+from pallet_suite.train.mask_dataset import MaskDataset
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@ retraining at every policy update.
 
 Where inference runs: in the main process, between env steps. `MaskVecEnv` sits between PPO and
 the env processes; when PPO hands it the actions of all K envs, it rebuilds each env's pallet from
-the observation it already holds (`train.observation`), asks the learned mask once, batched, for
+the observation it already holds (`pallet_suite.train.observation`), asks the learned mask once, batched, for
 the K chosen (box, orientation) maps, and sends each env its action together with its map. The
 network therefore exists once: the env processes never hold weights, nothing is broadcast after a
 mask update (the next step already uses the new weights), and K single-box forward passes become
@@ -11,7 +11,7 @@ one batched pass. The cost is a 25 x 25 bool map per env per step through the pi
 
 `OnlineMask` owns the network, the FIFO dataset, the optimiser and the labelling farm. `update`
 takes the queries the envs recorded during the rollout (the paper's recording policy, applied in
-`train.envs.TrainEnv`, thinned here by its schedule once validation IoU stops rising), appends to
+`pallet_suite.train.envs.TrainEnv`, thinned here by its schedule once validation IoU stops rising), appends to
 the dataset the labels of the previous update's queries, hands this rollout's queries to the farm,
 trains on a fixed number of samples (`samples_per_update`, drawn as epochs over the training
 split, at most `max_passes` passes while the split is small) and returns the validation scores on
@@ -26,7 +26,7 @@ still out), results enter in id order, and the queries still out are saved with 
 (`pending.npz`) and resubmitted on `load`, so a kill loses no query and stores none twice (work
 the farm finished after the last checkpoint is redone). With `labels="sparse"` a training record
 carries labels only for the cells the policy chose (its 5 x 5 window) and 6 random cells needing
-physics (`pallet_suite.labelling.sparse`, a masked loss in `train.mask_training`); validation ids
+physics (`pallet_suite.labelling.sparse`, a masked loss in `pallet_suite.train.mask_training`); validation ids
 are always labelled fully, so the reported IoU is over full maps either way.
 
 Why a sample budget rather than "N epochs": the dataset grows by ~20 records per rollout while a
@@ -57,9 +57,9 @@ from pallet_suite.labelling.sparse import sparse_request
 from pallet_suite.labelling.states import Query
 from pallet_suite.masks.learned import LearnedMask, encoding_for, load_checkpoint, new_model, save_checkpoint
 from pallet_suite.scenario import Scenario
-from train.mask_dataset import DEFAULT_CAPACITY, MaskDataset, RecordingPolicy, is_validation
-from train.mask_training import TrainConfig, train_mask
-from train.observation import ObservationCodec
+from pallet_suite.train.mask_dataset import DEFAULT_CAPACITY, MaskDataset, RecordingPolicy, is_validation
+from pallet_suite.train.mask_training import TrainConfig, train_mask
+from pallet_suite.train.observation import ObservationCodec
 
 DATASET_FILE = "dataset.npz"
 OPTIMIZER_FILE = "optimizer.pt"
@@ -206,7 +206,7 @@ class MaskVecEnv(VecEnvWrapper):
 class CellMaskVecEnv(VecEnvWrapper):
     """The learned mask for the per-cell policy: narrows each observation's `allowed` maps in this process.
 
-    The env processes compute every option's channels and their fit maps (`train.cell_obs`); here
+    The env processes compute every option's channels and their fit maps (`pallet_suite.train.cell_obs`); here
     one batched forward pass over all option rows of all envs turns the mask channels into the
     network's verdict, and `allowed` becomes fit and verdict. The chosen option's map goes to its env
     with the action, so the env's projection is the identity and its verdict matches the policy's

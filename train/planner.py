@@ -2,7 +2,7 @@
 
 `PolicyPlanner.load(path)` takes a run folder (it follows `latest.json`) or a checkpoint folder
 (such as `assets/checkpoints/paper/`), and returns the planner of the run's policy: a
-`train.cell_planner.CellPolicyPlanner` for the per-cell policy, or this class for the paper's
+`pallet_suite.train.cell_planner.CellPolicyPlanner` for the per-cell policy, or this class for the paper's
 factorised policy. For the paper's policy the planner carries out the whole trained method, so a
 caller that executes its placement directly (the robosuite task, the hardware cell) gets a cell the
 method would have used: the policy picks slot, orientation and cell (deterministically); random
@@ -25,10 +25,10 @@ from pallet_suite.masks.base import MaskProvider
 from pallet_suite.masks.registry import make_mask
 from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.scenario import Scenario
-from train.cell_obs import CellObserver
-from train.cell_planner import CellPolicyPlanner
-from train.checkpoint import CONFIG_FILE, latest_checkpoint, read_json
-from train.observation import ObservationCodec
+from pallet_suite.train.cell_obs import CellObserver
+from pallet_suite.train.cell_planner import CellPolicyPlanner
+from pallet_suite.train.checkpoint import CONFIG_FILE, latest_checkpoint, read_json
+from pallet_suite.train.observation import ObservationCodec
 
 
 def eval_mask_name(mask: str) -> str:
@@ -53,8 +53,8 @@ class PolicyPlanner(Planner):
         """The planner in a run or checkpoint folder (a `CellPolicyPlanner` for a per-cell run, with
         decision-time verification of its best `verify` actions); CheckpointError if missing,
         corrupt, pickled by an older version or for another grid. Nothing in the folder is unpickled."""
-        from train.agent import build_policy, load_policy_weights
-        from train.run import RunConfig
+        from pallet_suite.train.agent import build_policy, load_policy_weights
+        from pallet_suite.train.run import RunConfig
 
         folder = latest_checkpoint(path)
         try:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Sequence
 
 from pallet_suite.errors import PalletError
-from train.checkpoint import CONFIG_FILE, read_csv
+from pallet_suite.train.checkpoint import CONFIG_FILE, read_csv
 
 # (title, y label, [(csv column, line style, legend suffix)])
 PANELS = (

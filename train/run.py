@@ -26,13 +26,13 @@ from tqdm import tqdm
 
 from pallet_suite.errors import PalletError
 from pallet_suite.scenario import Scenario, parse_scenario
-from train.agent import MASKINGS, POLICIES, AgentConfig, build_agent, normalize, restore_agent, save_agent
-from train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, STATE_FILE, CsvLog, latest_checkpoint,
+from pallet_suite.train.agent import MASKINGS, POLICIES, AgentConfig, build_agent, normalize, restore_agent, save_agent
+from pallet_suite.train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, STATE_FILE, CsvLog, latest_checkpoint,
                               read_json, save_checkpoint, write_json)
-from train.envs import EnvSpec, make_vec_env
-from train.lock import RunLock
-from train.online_mask import CellMaskVecEnv, MaskVecEnv, OnlineMask, OnlineMaskConfig
-from train.warm_start import WarmStartConfig, warm_start
+from pallet_suite.train.envs import EnvSpec, make_vec_env
+from pallet_suite.train.lock import RunLock
+from pallet_suite.train.online_mask import CellMaskVecEnv, MaskVecEnv, OnlineMask, OnlineMaskConfig
+from pallet_suite.train.warm_start import WarmStartConfig, warm_start
 
 EPISODE_COLUMNS = ("timesteps", "episode", "reward", "length", "end_reason", "utilization", "placed")
 UPDATE_COLUMNS = ("timesteps", "update", "wall_s", "steps_per_s", "episodes", "utilization", "reward",

@@ -27,8 +27,8 @@ from pallet_suite.errors import CheckpointError, PalletError
 from pallet_suite.planners.greedy import GreedyPlanner
 from pallet_suite.planners.options import filled_slots
 from pallet_suite.scenario import Scenario
-from train.cell_obs import CellObserver
-from train.cell_policy import CellPolicy
+from pallet_suite.train.cell_obs import CellObserver
+from pallet_suite.train.cell_policy import CellPolicy
 
 FORMAT = "pallet_suite.demonstrations/1"
 

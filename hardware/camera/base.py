@@ -55,7 +55,7 @@ class FrameSource(ABC):
         """Release the device or file."""
 
     def __iter__(self) -> Iterator[Frame]:
-        from hardware.errors import CameraError
+        from pallet_suite.hardware.errors import CameraError
 
         while True:
             try:

@@ -9,8 +9,8 @@ import time
 
 import cv2
 
-from hardware.camera.base import Frame, FrameSource, Intrinsics
-from hardware.errors import CameraError
+from pallet_suite.hardware.camera.base import Frame, FrameSource, Intrinsics
+from pallet_suite.hardware.errors import CameraError
 
 
 class VideoCaptureSource(FrameSource):

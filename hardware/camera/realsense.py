@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hardware.camera.base import Frame, FrameSource, Intrinsics
-from hardware.errors import CameraError
+from pallet_suite.hardware.camera.base import Frame, FrameSource, Intrinsics
+from pallet_suite.hardware.errors import CameraError
 
 RECORDING_SUFFIXES = (".bag", ".db3")
 

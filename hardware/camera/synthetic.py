@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from hardware.camera.base import Frame, FrameSource, Intrinsics
+from pallet_suite.hardware.camera.base import Frame, FrameSource, Intrinsics
 
 MARKER_PIXELS = 240
 QUIET_ZONE = 0.25  # white margin around the black square, as a fraction of the tag side

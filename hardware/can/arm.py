@@ -28,12 +28,12 @@ import numpy as np
 from canopen.profiles.p402 import BaseNode402
 from canopen.sdo.exceptions import SdoError
 
-from hardware.can import cia402 as c
-from hardware.can import sdo
-from hardware.can.bus import send_persistently
-from hardware.errors import BusError, SafetyStop
-from hardware.motion.calibration import CanLayout
-from hardware.safety import TargetGuard, Watchdog
+from pallet_suite.hardware.can import cia402 as c
+from pallet_suite.hardware.can import sdo
+from pallet_suite.hardware.can.bus import send_persistently
+from pallet_suite.hardware.errors import BusError, SafetyStop
+from pallet_suite.hardware.motion.calibration import CanLayout
+from pallet_suite.hardware.safety import TargetGuard, Watchdog
 
 START_TIMEOUT_S = 1.0
 POLL_S = 0.002

@@ -18,7 +18,7 @@ from typing import Callable
 import can
 import canopen
 
-from hardware.errors import BusError
+from pallet_suite.hardware.errors import BusError
 
 LOG_SUFFIXES = (".log", ".asc", ".blf")
 DRY_RUN_INTERFACE, DRY_RUN_CHANNEL = "virtual", "pallet0"

@@ -11,7 +11,7 @@ import canopen
 from canopen.objectdictionary import ObjectDictionary, ObjectDictionaryError
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError, SdoError
 
-from hardware.errors import BusError
+from pallet_suite.hardware.errors import BusError
 
 
 def where(device: str, node_id: int) -> str:

@@ -11,8 +11,8 @@ from typing import Callable
 
 import canopen
 
-from hardware.can.bus import send_persistently
-from hardware.errors import BusError, SafetyStop
+from pallet_suite.hardware.can.bus import send_persistently
+from pallet_suite.hardware.errors import BusError, SafetyStop
 
 VACUUM_BIT = 0x01
 

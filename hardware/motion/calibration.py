@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from hardware.can.cia402 import DRIVE_EDS, GRIPPER_EDS
-from hardware.errors import CalibrationError
+from pallet_suite.hardware.can.cia402 import DRIVE_EDS, GRIPPER_EDS
+from pallet_suite.hardware.errors import CalibrationError
 from pallet_suite.scenario import ASSETS_DIR
 from pallet_suite.yaml_files import read_yaml
 

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hardware.errors import MotionError
-from hardware.motion.arm_model import ArmModel
-from hardware.motion.calibration import Calibration
-from hardware.motion.ik import InverseKinematics, tool_down_rotation
+from pallet_suite.hardware.errors import MotionError
+from pallet_suite.hardware.motion.arm_model import ArmModel
+from pallet_suite.hardware.motion.calibration import Calibration
+from pallet_suite.hardware.motion.ik import InverseKinematics, tool_down_rotation
 from pallet_suite.pallet import PlacedBox
 
 # Orientation index -> box yaw on the pallet relative to the pallet x axis (z-only orientations).

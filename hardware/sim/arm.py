@@ -8,13 +8,13 @@ import time
 import canopen
 import numpy as np
 
-from hardware.can.bus import NOTIFIER_CYCLE_S
-from hardware.can.cia402 import DRIVE_EDS
-from hardware.motion.arm_model import ArmModel
-from hardware.motion.calibration import CanLayout, DriveConfig
-from hardware.sim.drive import SimulatedDrive
-from hardware.sim.gripper import SimulatedSuctionIO
-from hardware.sim.standard_drive import StandardDrive
+from pallet_suite.hardware.can.bus import NOTIFIER_CYCLE_S
+from pallet_suite.hardware.can.cia402 import DRIVE_EDS
+from pallet_suite.hardware.motion.arm_model import ArmModel
+from pallet_suite.hardware.motion.calibration import CanLayout, DriveConfig
+from pallet_suite.hardware.sim.drive import SimulatedDrive
+from pallet_suite.hardware.sim.gripper import SimulatedSuctionIO
+from pallet_suite.hardware.sim.standard_drive import StandardDrive
 
 TICK_S = 0.005
 PUBLISH_EVERY = 2  # TPDOs every 10 ms, the event timer in the EDS

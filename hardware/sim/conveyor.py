@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from hardware.camera.synthetic import SyntheticCamera, TagPlacement
-from hardware.motion.calibration import Calibration, rot_z
+from pallet_suite.hardware.camera.synthetic import SyntheticCamera, TagPlacement
+from pallet_suite.hardware.motion.calibration import Calibration, rot_z
 from pallet_suite.boxes import Box
 
 

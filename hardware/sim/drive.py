@@ -14,8 +14,8 @@ import threading
 
 import canopen
 
-from hardware.can import cia402 as c
-from hardware.sim.node import SimulatedNode
+from pallet_suite.hardware.can import cia402 as c
+from pallet_suite.hardware.sim.node import SimulatedNode
 
 # Base statusword pattern of each state (bits 0-3, 5, 6), as CiA 402 defines them.
 STATE_BITS = {

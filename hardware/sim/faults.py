@@ -13,8 +13,8 @@ import threading
 import time
 from dataclasses import dataclass
 
-from hardware.camera.synthetic import SyntheticCamera
-from hardware.errors import CameraError, HardwareError, SafetyStop
+from pallet_suite.hardware.camera.synthetic import SyntheticCamera
+from pallet_suite.hardware.errors import CameraError, HardwareError, SafetyStop
 
 DRIVE_KINDS = ("drive_fault", "heartbeat_loss", "stalled_feedback", "position_limit")
 MOVE_KINDS = (*DRIVE_KINDS, "vacuum_loss", "bus_off", "controller_death", "interrupt")

@@ -6,7 +6,7 @@ import threading
 
 import canopen
 
-from hardware.can import cia402 as c
+from pallet_suite.hardware.can import cia402 as c
 
 VACUUM_BIT = 0x01
 

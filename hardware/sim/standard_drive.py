@@ -1,5 +1,5 @@
 """A second simulated drive flavour: a plain CiA 402 servo with only the mandatory objects, written apart from
-`hardware.sim.drive` so the controller is not only tested against the assumptions of its own simulator.
+`pallet_suite.hardware.sim.drive` so the controller is not only tested against the assumptions of its own simulator.
 
 Its EDS (`assets/can/nd402_standard.eds`, another vendor's style) has one PDO each way, default
 mappings of controlword / statusword only, heartbeat producer off, and none of the optional
@@ -18,8 +18,8 @@ import threading
 
 import canopen
 
-from hardware.can.cia402 import STANDARD_DRIVE_EDS
-from hardware.sim.node import SimulatedNode
+from pallet_suite.hardware.can.cia402 import STANDARD_DRIVE_EDS
+from pallet_suite.hardware.sim.node import SimulatedNode
 
 HEARTBEAT_EMCY = 0x8130
 

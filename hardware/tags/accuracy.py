@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hardware.camera.synthetic import SyntheticCamera, TagPlacement
-from hardware.motion.calibration import rot_z
-from hardware.tags.detect import TagDetector
+from pallet_suite.hardware.camera.synthetic import SyntheticCamera, TagPlacement
+from pallet_suite.hardware.motion.calibration import rot_z
+from pallet_suite.hardware.tags.detect import TagDetector
 
 MAX_TILT_RAD = 0.5
 FACING_CAMERA = np.diag([1.0, -1.0, -1.0])

@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hardware.errors import TagError
-from hardware.motion.calibration import Calibration
-from hardware.motion.plan import ToolPose
-from hardware.tags.detect import Detection
-from hardware.tags.registry import TagRegistry
+from pallet_suite.hardware.errors import TagError
+from pallet_suite.hardware.motion.calibration import Calibration
+from pallet_suite.hardware.motion.plan import ToolPose
+from pallet_suite.hardware.tags.detect import Detection
+from pallet_suite.hardware.tags.registry import TagRegistry
 from pallet_suite.boxes import Box
 
 MAX_TILT_DEG = 15.0

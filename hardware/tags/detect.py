@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from hardware.camera.base import Frame
-from hardware.camera.synthetic import tag_corners
+from pallet_suite.hardware.camera.base import Frame
+from pallet_suite.hardware.camera.synthetic import tag_corners
 
 
 REFINEMENTS = {"edges": cv2.aruco.CORNER_REFINE_SUBPIX, "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,

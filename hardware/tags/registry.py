@@ -5,7 +5,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from hardware.errors import TagError
+from pallet_suite.hardware.errors import TagError
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
 from pallet_suite.scenario import ASSETS_DIR, Scenario

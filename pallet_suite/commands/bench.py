@@ -12,9 +12,9 @@ BENCHES: dict[str, str] = {
     "env": "pallet_suite.benchmarks.env:run",
     "labels": "pallet_suite.benchmarks.labels:run",
     "mask": "pallet_suite.benchmarks.mask:run",
-    "train": "train.bench:run",
+    "train": "pallet_suite.train.bench:run",
     "robosuite": "pallet_suite.benchmarks.robosuite:run",
-    "hardware": "hardware.bench:run",
+    "hardware": "pallet_suite.hardware.bench:run",
 }
 
 

@@ -23,7 +23,7 @@ TABLE = ("space_utilization", "success_rate", "infeasible_rate", "unstable_rate"
 def bundled_checkpoint(preset: str) -> Path:
     """The bundled planner folder of a preset; CheckpointError naming the ones that exist."""
     from pallet_suite.errors import CheckpointError
-    from train.checkpoint import POLICY_FILE
+    from pallet_suite.train.checkpoint import POLICY_FILE
 
     root = asset("checkpoints")
     folder = root / preset
@@ -56,7 +56,7 @@ def demo(scenario, verify, checkpoint, episodes, seed, out, as_json) -> None:
     from pallet_suite.planners.greedy import GreedyPlanner
     from pallet_suite.planners.rollout import run_episode
     from pallet_suite.render import render_pallet
-    from train.planner import PolicyPlanner
+    from pallet_suite.train.planner import PolicyPlanner
 
     output_file(out, "--out", (".png",))
     folder = Path(checkpoint) if checkpoint else bundled_checkpoint(scenario.name)

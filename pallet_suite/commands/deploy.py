@@ -130,11 +130,11 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
                                           video=video, record=record, progress=not as_json, controller=controller,
                                           video_settings=settings, verbose=verbose, arrival_order=order)
         else:
-            from hardware.can.bus import resolve_bus
-            from hardware.deploy import check_inputs, run_hardware_deploy
-            from hardware.motion.calibration import load_calibration
-            from hardware.sim.faults import FaultPlan
-            from hardware.tags.registry import load_registry
+            from pallet_suite.hardware.can.bus import resolve_bus
+            from pallet_suite.hardware.deploy import check_inputs, run_hardware_deploy
+            from pallet_suite.hardware.motion.calibration import load_calibration
+            from pallet_suite.hardware.sim.faults import FaultPlan
+            from pallet_suite.hardware.tags.registry import load_registry
 
             output_file(picture, "--picture", (".png",))
             calibration = load_calibration(calibration_file)

@@ -68,7 +68,7 @@ def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: st
     if checkpoint:
         if not Path(checkpoint).exists():
             raise CheckpointError(f"checkpoint not found: {checkpoint}")
-        from train.planner import PolicyPlanner
+        from pallet_suite.train.planner import PolicyPlanner
 
         with reading(checkpoint, "planner checkpoint"):
             return PolicyPlanner.load(checkpoint, scenario=scenario, seed=seed, verify=verify)

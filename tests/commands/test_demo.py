@@ -6,8 +6,8 @@ from click.testing import CliRunner
 
 from pallet_suite.cli import main
 from pallet_suite.resources import asset
-from train.agent import AgentConfig
-from train.run import RunConfig, TrainingRun
+from pallet_suite.train.agent import AgentConfig
+from pallet_suite.train.run import RunConfig, TrainingRun
 
 
 def test_demo_with_a_run_folder_prints_metrics_and_draws(tmp_path, quick):

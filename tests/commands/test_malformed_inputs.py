@@ -159,8 +159,8 @@ def training_run(folder: Path, updates: str | bytes) -> str:
 
 def resumable_run(folder: Path) -> str:
     """A run folder with the settings of `pallet train --preset quick --steps 8 --envs 1` (seed 0)."""
-    from train.agent import AgentConfig
-    from train.run import RunConfig
+    from pallet_suite.train.agent import AgentConfig
+    from pallet_suite.train.run import RunConfig
     from pallet_suite.scenario import load_scenario
 
     config = RunConfig(scenario=load_scenario(preset="quick").to_dict(), steps=8, envs=1,

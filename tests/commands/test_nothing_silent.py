@@ -58,8 +58,8 @@ def test_record_without_a_saved_demo_exits_1_and_json_stays_json(monkeypatch, tm
 
 
 def test_resume_names_the_flag_it_refuses(tmp_path):
-    from train.agent import AgentConfig
-    from train.run import RunConfig
+    from pallet_suite.train.agent import AgentConfig
+    from pallet_suite.train.run import RunConfig
     from pallet_suite.scenario import load_scenario
 
     config = RunConfig(scenario=load_scenario(preset="quick").to_dict(), steps=8, envs=1, seed=0,
@@ -89,7 +89,7 @@ def test_stdout_to_stderr_moves_what_c_code_and_python_print(capfd):
 
 def test_every_train_flag_is_compared_on_resume():
     """A flag added to `pallet train` must say how --resume treats it (compared with the run's config, or applied)."""
-    from train.commands.resume import APPLIED, SCENARIO_PARAMS, SETTINGS
-    from train.commands.train import train
+    from pallet_suite.train.commands.resume import APPLIED, SCENARIO_PARAMS, SETTINGS
+    from pallet_suite.train.commands.train import train
 
     assert {p.name for p in train.params} == set(SETTINGS) | set(SCENARIO_PARAMS) | set(APPLIED)

@@ -8,12 +8,12 @@ import pytest
 
 from pallet_suite.errors import PalletError
 from pallet_suite.scenario import load_scenario
-from train.agent import AgentConfig
-from train.commands.resume import refuse_changed_settings
-from train.commands.train import train
-from train.lock import RunLock, RunLocked
-from train.online_mask import OnlineMaskConfig
-from train.run import RunConfig
+from pallet_suite.train.agent import AgentConfig
+from pallet_suite.train.commands.resume import refuse_changed_settings
+from pallet_suite.train.commands.train import train
+from pallet_suite.train.lock import RunLock, RunLocked
+from pallet_suite.train.online_mask import OnlineMaskConfig
+from pallet_suite.train.run import RunConfig
 
 OLD, NEW = "10.0.0.5:6379", "10.0.0.9:6379"
 

@@ -6,10 +6,10 @@ import itertools
 import pytest
 import yaml
 
-from hardware.can.cia402 import STANDARD_DRIVE_EDS
-from hardware.motion.arm_model import ArmModel
-from hardware.motion.calibration import DEFAULT_CALIBRATION, load_calibration
-from hardware.tags.registry import load_registry
+from pallet_suite.hardware.can.cia402 import STANDARD_DRIVE_EDS
+from pallet_suite.hardware.motion.arm_model import ArmModel
+from pallet_suite.hardware.motion.calibration import DEFAULT_CALIBRATION, load_calibration
+from pallet_suite.hardware.tags.registry import load_registry
 from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.scenario import load_scenario
 

@@ -7,12 +7,12 @@ import cv2
 import numpy as np
 import pytest
 
-from hardware.camera.base import Intrinsics
-from hardware.camera.opencv import VideoCaptureSource
-from hardware.camera.synthetic import SyntheticCamera, TagPlacement
-from hardware.deploy import camera_intrinsics, open_camera
-from hardware.errors import CameraError
-from hardware.tags.detect import TagDetector
+from pallet_suite.hardware.camera.base import Intrinsics
+from pallet_suite.hardware.camera.opencv import VideoCaptureSource
+from pallet_suite.hardware.camera.synthetic import SyntheticCamera, TagPlacement
+from pallet_suite.hardware.deploy import camera_intrinsics, open_camera
+from pallet_suite.hardware.errors import CameraError
+from pallet_suite.hardware.tags.detect import TagDetector
 
 
 @pytest.fixture
@@ -61,7 +61,7 @@ def test_wrong_frame_size_and_missing_file_are_refused(recorded, tmp_path):
 def test_realsense_without_the_package_is_a_clear_error():
     if importlib.util.find_spec("pyrealsense2") is not None:
         pytest.skip("pyrealsense2 is installed")
-    from hardware.camera.realsense import RealSenseSource
+    from pallet_suite.hardware.camera.realsense import RealSenseSource
 
     with pytest.raises(CameraError, match="needs pyrealsense2"):
         RealSenseSource()
@@ -69,7 +69,7 @@ def test_realsense_without_the_package_is_a_clear_error():
 
 def test_realsense_recording_must_exist(tmp_path):
     pytest.importorskip("pyrealsense2")
-    from hardware.camera.realsense import RealSenseSource
+    from pallet_suite.hardware.camera.realsense import RealSenseSource
 
     with pytest.raises(CameraError, match=".bag or .db3"):
         RealSenseSource(str(tmp_path / "missing.bag"))

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hardware.deploy import run_hardware_deploy
-from hardware.errors import HardwareError
-from hardware.motion.calibration import Frame2D
-from hardware.sim.faults import KINDS, FaultPlan
+from pallet_suite.hardware.deploy import run_hardware_deploy
+from pallet_suite.hardware.errors import HardwareError
+from pallet_suite.hardware.motion.calibration import Frame2D
+from pallet_suite.hardware.sim.faults import KINDS, FaultPlan
 from pallet_suite.cli import main
 from tests.hardware.buslog import assert_safe_stop
 

@@ -7,11 +7,11 @@ import time
 import numpy as np
 import pytest
 
-from hardware.can import cia402 as c
-from hardware.can.bus import BusConfig
-from hardware.cell import open_cell
-from hardware.errors import BusError, SafetyStop
-from hardware.safety import TargetGuard, Watchdog
+from pallet_suite.hardware.can import cia402 as c
+from pallet_suite.hardware.can.bus import BusConfig
+from pallet_suite.hardware.cell import open_cell
+from pallet_suite.hardware.errors import BusError, SafetyStop
+from pallet_suite.hardware.safety import TargetGuard, Watchdog
 from tests.hardware.buslog import assert_safe_stop, sent_frames
 
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import yaml
 
-from hardware.errors import CalibrationError, MotionError
-from hardware.motion.calibration import DEFAULT_CALIBRATION, load_calibration
-from hardware.motion.ik import tool_down_rotation
-from hardware.motion.plan import MotionPlanner, ToolPose
+from pallet_suite.hardware.errors import CalibrationError, MotionError
+from pallet_suite.hardware.motion.calibration import DEFAULT_CALIBRATION, load_calibration
+from pallet_suite.hardware.motion.ik import tool_down_rotation
+from pallet_suite.hardware.motion.plan import MotionPlanner, ToolPose
 from pallet_suite.pallet import PalletState
 
 

@@ -1,7 +1,7 @@
 """The pile check judges the poses the arm reached: a box let go half off its support is caught."""
 from __future__ import annotations
 
-from hardware.pile import Executed, judge_pile
+from pallet_suite.hardware.pile import Executed, judge_pile
 from pallet_suite.pallet import PalletState
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.image import imread
 
-from hardware.report import error_norm, save_run_picture
+from pallet_suite.hardware.report import error_norm, save_run_picture
 from pallet_suite.render import ENDED_RGBA, box_colour
 
 

@@ -8,9 +8,9 @@ import canopen
 import pytest
 from canopen.profiles.p402 import BaseNode402
 
-from hardware.can import cia402 as c
-from hardware.can.bus import NOTIFIER_CYCLE_S
-from hardware.sim.drive import SimulatedDrive
+from pallet_suite.hardware.can import cia402 as c
+from pallet_suite.hardware.can.bus import NOTIFIER_CYCLE_S
+from pallet_suite.hardware.sim.drive import SimulatedDrive
 
 
 @pytest.fixture

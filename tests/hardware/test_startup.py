@@ -6,12 +6,12 @@ import re
 import numpy as np
 import pytest
 
-from hardware.can.bus import BusConfig
-from hardware.can.cia402 import DRIVE_EDS, STANDARD_DRIVE_EDS
-from hardware.cell import open_cell
-from hardware.errors import BusError, CalibrationError
-from hardware.sim.arm import SimulatedArm
-from hardware.sim.standard_drive import StandardDrive
+from pallet_suite.hardware.can.bus import BusConfig
+from pallet_suite.hardware.can.cia402 import DRIVE_EDS, STANDARD_DRIVE_EDS
+from pallet_suite.hardware.cell import open_cell
+from pallet_suite.hardware.errors import BusError, CalibrationError
+from pallet_suite.hardware.sim.arm import SimulatedArm
+from pallet_suite.hardware.sim.standard_drive import StandardDrive
 from tests.hardware.conftest import edited_calibration, nd402_cell
 
 
@@ -108,7 +108,7 @@ def test_a_missing_eds_file_is_a_calibration_error(tmp_path):
 
 
 def test_bundled_calibrations_name_their_drives(calibration):
-    from hardware.motion.calibration import load_calibration
+    from pallet_suite.hardware.motion.calibration import load_calibration
     from pallet_suite.scenario import ASSETS_DIR
 
     assert {d.eds for d in calibration.can.drives} == {DRIVE_EDS}

@@ -7,16 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from hardware.camera.synthetic import SyntheticCamera, TagPlacement
-from hardware.deploy import camera_intrinsics
-from hardware.bench import bench_tag_accuracy
-from hardware.errors import TagError
-from hardware.motion.calibration import rot_z
-from hardware.sim.conveyor import SimulatedConveyor
-from hardware.tags.buffer import read_buffer
-from hardware.tags.accuracy import pose_errors
-from hardware.tags.detect import TagDetector
-from hardware.tags.registry import TagRegistry, load_registry
+from pallet_suite.hardware.camera.synthetic import SyntheticCamera, TagPlacement
+from pallet_suite.hardware.deploy import camera_intrinsics
+from pallet_suite.hardware.bench import bench_tag_accuracy
+from pallet_suite.hardware.errors import TagError
+from pallet_suite.hardware.motion.calibration import rot_z
+from pallet_suite.hardware.sim.conveyor import SimulatedConveyor
+from pallet_suite.hardware.tags.buffer import read_buffer
+from pallet_suite.hardware.tags.accuracy import pose_errors
+from pallet_suite.hardware.tags.detect import TagDetector
+from pallet_suite.hardware.tags.registry import TagRegistry, load_registry
 from pallet_suite.boxes import Box
 
 # Stated bounds (edge-fitted corners, the default). Random poses of a 100 mm tag at 0.5-1.5 m, turned

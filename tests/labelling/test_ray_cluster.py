@@ -17,7 +17,7 @@ import pytest
 
 from pallet_suite.labelling.dataset import read_records, write_shard
 from pallet_suite.labelling.labeller import Labeller
-from train.mask_dataset import MaskDataset
+from pallet_suite.train.mask_dataset import MaskDataset
 
 BIN = Path(sys.executable).parent
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("ray") is None or not (BIN / "ray").exists(),
@@ -27,7 +27,7 @@ _ONLINE = """
 import json, sys
 import ray
 from pallet_suite.labelling.dataset import read_records
-from train.online_mask import OnlineMask, OnlineMaskConfig
+from pallet_suite.train.online_mask import OnlineMask, OnlineMaskConfig
 
 scenario, records = read_records(sys.argv[1])
 online = OnlineMask(scenario, OnlineMaskConfig(label_workers=1, label_backend="ray", labels="full",

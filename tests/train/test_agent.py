@@ -3,9 +3,9 @@ masks, and checkpoints that hold tensors only."""
 import numpy as np
 from stable_baselines3.common.distributions import MultiCategoricalDistribution
 
-from train.agent import AgentConfig, build_agent, normalize
+from pallet_suite.train.agent import AgentConfig, build_agent, normalize
 from pallet_suite.envs.palletize import marginal_action_mask
-from train.envs import EnvSpec, make_vec_env
+from pallet_suite.train.envs import EnvSpec, make_vec_env
 
 SMALL = AgentConfig(n_steps=16, batch_size=16, n_epochs=1, pallet_dim=16, buffer_dim=8, hidden=16)
 
@@ -79,7 +79,7 @@ def test_saved_agent_restores_exactly_and_pickles_are_refused(quick, tmp_path):
     import torch
 
     from pallet_suite.errors import CheckpointError
-    from train.agent import restore_agent, save_agent
+    from pallet_suite.train.agent import restore_agent, save_agent
 
     venv = normalize(make_vec_env(EnvSpec(quick, mask="heuristic"), 1, seed=0), SMALL)
     model = build_agent(venv, SMALL, seed=0)

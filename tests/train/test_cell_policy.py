@@ -4,7 +4,7 @@ import torch
 
 from pallet_suite.cells import CHANNELS
 from pallet_suite.errors import PalletError
-from train.cell_policy import CellActorCritic, CellNetConfig
+from pallet_suite.train.cell_policy import CellActorCritic, CellNetConfig
 
 
 def observation(batch: int = 3, rows: int = 4, grid: int = 9) -> dict[str, torch.Tensor]:

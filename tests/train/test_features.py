@@ -2,7 +2,7 @@
 import torch
 
 from pallet_suite.envs.palletize import PalletEnv
-from train.features import PalletFeatures
+from pallet_suite.train.features import PalletFeatures
 
 
 def _batch(space, n=3, seed=0):

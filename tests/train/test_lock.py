@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from train.lock import LOCK_FILE, RunLock, RunLocked
+from pallet_suite.train.lock import LOCK_FILE, RunLock, RunLocked
 
-HOLD = ("import sys, time; from train.lock import RunLock; RunLock(sys.argv[1]).acquire(); "
+HOLD = ("import sys, time; from pallet_suite.train.lock import RunLock; RunLock(sys.argv[1]).acquire(); "
         "print('held', flush=True); time.sleep(120)")
 
 

@@ -4,8 +4,8 @@ import pytest
 
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.dataset import read_records
-from train.mask_dataset import MaskDataset, RecordingPolicy
-from train.mask_offline import _label_one, generate
+from pallet_suite.train.mask_dataset import MaskDataset, RecordingPolicy
+from pallet_suite.train.mask_offline import _label_one, generate
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.masks.learned import Encoding, make_learned_mask, new_model
 from pallet_suite.pallet import PalletState
 from pallet_suite.random_piles import random_grid_pile
-from train.mask_dataset import MaskDataset
-from train.mask_training import TrainConfig, evaluate, mask_loss, train_mask
+from pallet_suite.train.mask_dataset import MaskDataset
+from pallet_suite.train.mask_training import TrainConfig, evaluate, mask_loss, train_mask
 
 
 def geometric_records(scenario, count, seed=0):
@@ -77,7 +77,7 @@ def test_mask_train_command_writes_the_run_folder(quick, tmp_path):
     from click.testing import CliRunner
 
     from pallet_suite.cli import main
-    from train.mask_offline import generate
+    from pallet_suite.train.mask_offline import generate
 
     generate(quick, tmp_path / "shards", 10, seed=4)
     out = tmp_path / "run"
@@ -104,7 +104,7 @@ def test_mask_train_command_writes_the_run_folder(quick, tmp_path):
 def test_symmetry_matches_encoding_the_mirrored_pile(quick, mirror, transpose):
     """Augmenting an encoded pile gives exactly the encoding (and label) of the mirrored pile."""
     from pallet_suite.boxes import Box
-    from train.mask_training import symmetry
+    from pallet_suite.train.mask_training import symmetry
 
     length, width, _ = quick.grid_shape
     piles = [PalletState(quick), PalletState(quick)]

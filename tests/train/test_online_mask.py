@@ -7,9 +7,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.labeller import Labeller
 from pallet_suite.masks.learned import make_learned_mask
-from train.envs import EnvSpec
-from train.observation import ObservationCodec
-from train.online_mask import MaskVecEnv, OnlineMask, OnlineMaskConfig
+from pallet_suite.train.envs import EnvSpec
+from pallet_suite.train.observation import ObservationCodec
+from pallet_suite.train.online_mask import MaskVecEnv, OnlineMask, OnlineMaskConfig
 
 
 def _played_env(scenario, steps=3, seed=1):
@@ -130,8 +130,8 @@ def test_update_labels_with_physics_trains_and_round_trips(quick, tmp_path):
 
 def test_cell_mask_env_narrows_allowed_to_the_mask_on_the_real_state(quick):
     """The per-cell path: the main process's verdict on the env's channels equals the mask on the real state."""
-    from train.cell_obs import option_rows
-    from train.online_mask import CellMaskVecEnv
+    from pallet_suite.train.cell_obs import option_rows
+    from pallet_suite.train.online_mask import CellMaskVecEnv
 
     spec = EnvSpec(quick, mask="online", record_probability=1.0)
     venv = DummyVecEnv([spec.factory(rank, 3) for rank in range(2)])
@@ -162,7 +162,7 @@ _KILLED_TRAINER = """
 import os, signal, sys
 from pallet_suite.labelling.states import mid_episode_queries
 from pallet_suite.scenario import load_scenario
-from train.online_mask import OnlineMask, OnlineMaskConfig
+from pallet_suite.train.online_mask import OnlineMask, OnlineMaskConfig
 
 quick = load_scenario(preset="quick")
 queries = mid_episode_queries(quick, 10, seed=4)
@@ -179,7 +179,7 @@ def test_kill_during_labelling_then_resume_loses_and_repeats_nothing(quick, tmp_
     import sys
 
     from pallet_suite.labelling.states import mid_episode_queries
-    from train.mask_dataset import is_validation
+    from pallet_suite.train.mask_dataset import is_validation
 
     folder = tmp_path / "checkpoint"
     folder.mkdir()
@@ -209,7 +209,7 @@ def test_kill_during_labelling_then_resume_loses_and_repeats_nothing(quick, tmp_
 
 def test_observer_batches_the_cell_mask_like_the_provider(quick):
     """A planner's observation with the learned mask equals the provider's map, option by option."""
-    from train.cell_obs import CellObserver, option_rows
+    from pallet_suite.train.cell_obs import CellObserver, option_rows
 
     env = _played_env(quick, steps=3)
     provider = make_learned_mask(quick, seed=7)

@@ -9,10 +9,10 @@ from pallet_suite.pallet import PalletState
 from pallet_suite.planners.base import PlanningState
 from pallet_suite.planners.rollout import run_episode
 from pallet_suite.scenario import load_scenario
-from train.agent import AgentConfig
-from train.checkpoint import latest_checkpoint
-from train.planner import PolicyPlanner
-from train.run import RunConfig, TrainingRun
+from pallet_suite.train.agent import AgentConfig
+from pallet_suite.train.checkpoint import latest_checkpoint
+from pallet_suite.train.planner import PolicyPlanner
+from pallet_suite.train.run import RunConfig, TrainingRun
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_bad_checkpoints_raise_checkpoint_error(run_dir, tmp_path, paper):
 
 
 def test_exported_planner_is_small_and_plans_the_same(run_dir, tmp_path, quick):
-    from train.checkpoint import export_planner
+    from pallet_suite.train.checkpoint import export_planner
 
     dest = export_planner(run_dir, tmp_path / "export")
     assert not (dest / "normalizer.json").exists() and not (dest / "policy_optimizer.pt").exists()

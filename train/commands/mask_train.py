@@ -41,9 +41,9 @@ def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dic
     from pallet_suite.errors import PalletError
     from pallet_suite.labelling.dataset import read_records
     from pallet_suite.masks.learned import LearnedMask, encoding_for, new_model
-    from train.mask_dataset import MaskDataset
-    from train.mask_plots import plot_comparison, plot_curves, write_history
-    from train.mask_training import TrainConfig, train_mask
+    from pallet_suite.train.mask_dataset import MaskDataset
+    from pallet_suite.train.mask_plots import plot_comparison, plot_curves, write_history
+    from pallet_suite.train.mask_training import TrainConfig, train_mask
 
     widths = widths or ("32" if net == "cells" else "6,12,24")
     try:

@@ -13,7 +13,7 @@ def plot(runs, out, labels) -> None:
     """Validation IoU, end-reason rates and space utilisation over env steps, one line per run."""
     from pallet_suite.commands.paths import output_file
     from pallet_suite.errors import PalletError
-    from train.plots import plot_runs
+    from pallet_suite.train.plots import plot_runs
 
     if labels and len(labels) != len(runs):
         raise PalletError(f"give one --label per run ({len(runs)}), got {len(labels)}")

@@ -17,7 +17,7 @@ import click
 from pallet_suite.errors import PalletError
 
 if TYPE_CHECKING:
-    from train.run import RunConfig
+    from pallet_suite.train.run import RunConfig
 
 # train's parameter name -> dotted key of RunConfig.to_dict()
 SETTINGS: dict[str, str] = {
@@ -52,8 +52,8 @@ def refuse_changed_settings(ctx: click.Context, out: str | Path, scenario_dict: 
     or an execution-noise flag was given). Once nothing is refused, a new --ray-address is applied
     (see `apply_ray_address`).
     """
-    from train.checkpoint import CONFIG_FILE, read_json
-    from train.run import RunConfig
+    from pallet_suite.train.checkpoint import CONFIG_FILE, read_json
+    from pallet_suite.train.run import RunConfig
 
     file = Path(out) / CONFIG_FILE
     if not file.is_file():
@@ -84,8 +84,8 @@ def apply_ray_address(ctx: click.Context, out: str | Path, config: RunConfig) ->
     """
     from dataclasses import replace
 
-    from train.checkpoint import CONFIG_FILE, write_json
-    from train.lock import RunLock
+    from pallet_suite.train.checkpoint import CONFIG_FILE, write_json
+    from pallet_suite.train.lock import RunLock
 
     address, source = ctx.params.get("ray_address"), ctx.get_parameter_source("ray_address")
     if address is None or source not in GIVEN:

@@ -61,10 +61,10 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     import torch
 
     from pallet_suite.commands.paths import output_folder
-    from train.agent import AgentConfig
-    from train.online_mask import OnlineMaskConfig
-    from train.run import RunConfig, TrainingRun
-    from train.warm_start import WarmStartConfig
+    from pallet_suite.train.agent import AgentConfig
+    from pallet_suite.train.online_mask import OnlineMaskConfig
+    from pallet_suite.train.run import RunConfig, TrainingRun
+    from pallet_suite.train.warm_start import WarmStartConfig
 
     output_folder(out, "--out")
     source = click.get_current_context().get_parameter_source("critic")
@@ -81,7 +81,7 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
         policy=policy, warm_start=warm_start, demonstrations=demonstrations,
         warm=WarmStartConfig(episodes=warm_episodes, dagger_rounds=dagger_rounds))
     if resume:
-        from train.commands.resume import refuse_changed_settings
+        from pallet_suite.train.commands.resume import refuse_changed_settings
 
         refuse_changed_settings(click.get_current_context(), out, scenario.to_dict())
     run = TrainingRun.open(out, config, resume, steps)
