@@ -27,8 +27,8 @@ from tqdm import tqdm
 from pallet_suite.errors import PalletError
 from pallet_suite.scenario import Scenario, parse_scenario
 from pallet_suite.train.agent import MASKINGS, POLICIES, AgentConfig, build_agent, normalize, restore_agent, save_agent
-from pallet_suite.train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, STATE_FILE, CsvLog, latest_checkpoint,
-                              read_json, save_checkpoint, write_json)
+from pallet_suite.train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, STATE_FILE, CsvLog,
+                                           latest_checkpoint, read_csv, read_json, save_checkpoint, write_json)
 from pallet_suite.train.envs import EnvSpec, make_vec_env
 from pallet_suite.train.lock import RunLock
 from pallet_suite.train.online_mask import CellMaskVecEnv, MaskVecEnv, OnlineMask, OnlineMaskConfig
@@ -113,7 +113,7 @@ class Progress(BaseCallback):
     def __init__(self, run: "TrainingRun", show: bool) -> None:
         super().__init__()
         self.run, self.show = run, show
-        self.recent: deque[dict] = deque(maxlen=WINDOW)
+        self.recent: deque[dict] = deque(logged_episodes(run.out / "episodes.csv"), maxlen=WINDOW)
         self.queries: list = []
         self.bar: tqdm | None = None
         self.last = {"mask_iou": float("nan")}
@@ -180,6 +180,16 @@ class Progress(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.bar.close()
+
+
+def logged_episodes(path: Path) -> list[dict]:
+    """The last WINDOW episodes in a run's episodes.csv, so a resumed run's rolling figures carry on
+    from where its checkpoint left them instead of restarting from a handful of episodes."""
+    rows = read_csv(path)[-WINDOW:]
+    try:
+        return [{**row, **{key: float(row[key]) for key in ("utilization", "reward", "length")}} for row in rows]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PalletError(f"{path}: not an episode log of this version ({type(exc).__name__}: {exc})") from None
 
 
 class TrainingRun:

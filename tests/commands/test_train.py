@@ -53,9 +53,15 @@ def test_resume_after_kill_loses_nothing_and_plot_draws(tmp_path):
     assert ious and all(0.0 <= iou <= 1.0 for iou in ious)
     dataset = [int(r["dataset"]) for r in updates]
     assert dataset == sorted(dataset) and dataset[-1] > 0
-    episodes = [int(r["episode"]) for r in _rows(out / "episodes.csv")]
+    logged = _rows(out / "episodes.csv")
+    episodes = [int(r["episode"]) for r in logged]
     assert episodes == list(range(1, len(episodes) + 1))
     assert json.loads((out / "config.json").read_text())["mask"] == "online"
+    first = next(r for r in updates if int(r["timesteps"]) > killed_at)  # rolling figures carry on over the resume
+    before = [r for r in logged if int(r["timesteps"]) <= int(first["timesteps"])][-100:]
+    assert int(first["episodes"]) == len(before)
+    assert math.isclose(float(first["utilization"]), sum(float(r["utilization"]) for r in before) / len(before),
+                        rel_tol=1e-9)
 
     figure = tmp_path / "fig.png"
     result = CliRunner().invoke(main, ["plot", str(out), "--out", str(figure)])
