@@ -4,7 +4,11 @@ Without verification the planner plays the policy's most likely allowed action: 
 planner as trained, no simulation at run time. With `verify=K` the K most likely allowed actions
 are physics-checked in order (`pallet_suite.planners.verify`, as greedy checks its candidates) and
 the first that holds is played; this spends K x `samples` simulations per decision at most, so it
-is reported apart from the pure learned planner.
+is reported apart from the pure learned planner. When the mask allows no cell at all (its false
+negatives end most of the episodes the learned planner loses), verification also rescues the
+decision: the policy's K most likely placements among the cells where the box merely fits are
+checked the same way, and the planner gives up only if none of them holds (up to 2K x `samples`
+simulations).
 """
 from __future__ import annotations
 
@@ -16,7 +20,7 @@ from pallet_suite.masks.base import MaskProvider
 from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.planners.options import give_up
-from pallet_suite.planners.verify import verify_candidates
+from pallet_suite.planners.verify import first_holding, verify_candidates
 from pallet_suite.scenario import Scenario
 from pallet_suite.train.cell_obs import CellObserver
 from pallet_suite.train.cell_policy import CellPolicy
@@ -34,6 +38,7 @@ class CellPolicyPlanner(Planner):
         self.policy, self.scenario, self.mask = policy.eval(), scenario, mask
         self.verify, self.samples = verify, samples
         self.observer = CellObserver(scenario, mask)
+        self.fits = CellObserver(scenario, None)  # every cell where the box fits: the rescue's candidates
         self.oracle = StabilityOracle(scenario)
         if verify:
             self.name = f"policy+verify{verify}"
@@ -42,9 +47,10 @@ class CellPolicyPlanner(Planner):
     def reset(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def ranked(self, state: PlanningState, count: int) -> list[Placement]:
-        """The policy's `count` most likely allowed placements, best first; empty when the mask allows none."""
-        obs = self.observer.observe(state.pallet, state.buffer)
+    def ranked(self, state: PlanningState, count: int, observer: CellObserver | None = None) -> list[Placement]:
+        """The policy's `count` most likely allowed placements, best first; empty when the mask (that of
+        `observer`, default the planner's) allows none."""
+        obs = (observer or self.observer).observe(state.pallet, state.buffer)
         allowed = int(obs["allowed"][obs["rows"] >= 0].sum())
         if not allowed:
             return []
@@ -59,8 +65,9 @@ class CellPolicyPlanner(Planner):
         if not any(b is not None for b in state.buffer):
             raise PalletError("the buffer is empty: nothing to place")
         ranked = self.ranked(state, max(1, self.verify))
-        if not ranked:
-            return give_up(state)  # the env ends the episode as infeasible, as in training
         if not self.verify:
-            return ranked[0]
-        return verify_candidates(self.oracle, state, ranked, self.samples, self.rng)
+            return ranked[0] if ranked else give_up(state)  # the env ends the episode as infeasible, as in training
+        if ranked:
+            return verify_candidates(self.oracle, state, ranked, self.samples, self.rng)
+        rescued = first_holding(self.oracle, state, self.ranked(state, self.verify, self.fits), self.samples, self.rng)
+        return rescued if rescued is not None else give_up(state)

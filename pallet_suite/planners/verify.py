@@ -4,7 +4,7 @@ Shared by the greedy planner and the learned planner's `--verify K`, so both spe
 same way: each candidate, best first, is dropped `samples` times with the scenario's labelling
 noise (the planner's own seeded draws); the first that stays well inside the thresholds (half of
 each) in every sample wins; failing that the first that is stable in every sample; failing that
-the best-ranked one.
+the best-ranked one (`verify_candidates`) or none (`first_holding`).
 """
 from __future__ import annotations
 
@@ -19,6 +19,13 @@ from pallet_suite.planners.base import Placement, PlanningState
 def verify_candidates(oracle: StabilityOracle, state: PlanningState, ranked: Sequence[Placement], samples: int,
                       rng: np.random.Generator) -> Placement:
     """The chosen placement among `ranked` (best first, at least one)."""
+    return first_holding(oracle, state, ranked, samples, rng) or ranked[0]
+
+
+def first_holding(oracle: StabilityOracle, state: PlanningState, ranked: Sequence[Placement], samples: int,
+                  rng: np.random.Generator) -> Placement | None:
+    """The first of `ranked` well inside the thresholds in every sample, else the first stable in every
+    sample, else None."""
     pallet, limits = state.pallet, oracle.scenario.thresholds
     first_stable = None
     for placement in ranked:
@@ -30,4 +37,4 @@ def verify_candidates(oracle: StabilityOracle, state: PlanningState, ranked: Seq
                for v in verdicts):
             return placement
         first_stable = first_stable or placement
-    return first_stable if first_stable is not None else ranked[0]
+    return first_stable

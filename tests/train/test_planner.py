@@ -1,9 +1,12 @@
 """PolicyPlanner: loads run and checkpoint folders, plans feasible placements, rejects bad checkpoints."""
 import shutil
 
+import gymnasium as gym
+import numpy as np
 import pytest
 
 from pallet_suite.errors import CheckpointError
+from pallet_suite.masks.base import MaskProvider
 from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.pallet import PalletState
 from pallet_suite.planners.base import PlanningState
@@ -90,3 +93,31 @@ def test_verification_plays_a_checked_candidate(run_dir, quick):
     assert planner.name == "policy+verify3"
     episode = run_episode(quick, planner, seed=2, mask="heuristic")
     assert episode.length >= 1
+
+
+class NothingAllowed(MaskProvider):
+    """A mask that forbids every cell: the learned mask's worst false negative."""
+
+    def feasible(self, state, box, orientation):
+        return np.zeros(state.shape[:2], dtype=bool)
+
+
+def test_verification_rescues_a_decision_the_mask_forbids_entirely(quick):
+    from pallet_suite.physics.oracle import StabilityOracle
+    from pallet_suite.planners.options import give_up
+    from pallet_suite.train.agent import build_policy
+    from pallet_suite.train.cell_obs import CellObserver
+    from pallet_suite.train.cell_planner import CellPolicyPlanner
+
+    nvec = [quick.buffer_size, len(quick.orientations), *quick.grid_shape[:2]]
+    policy = build_policy(CellObserver(quick).space, gym.spaces.MultiDiscrete(nvec), AgentConfig())
+    state = PlanningState(PalletState(quick), tuple(quick.box_types[:quick.buffer_size]))
+    assert CellPolicyPlanner(policy, quick, NothingAllowed()).plan(state) == give_up(state)
+    planner = CellPolicyPlanner(policy, quick, NothingAllowed(), verify=3)
+    judged = []
+    judge = planner.oracle.judge
+    planner.oracle.judge = lambda *args: judged.append(args) or judge(*args)
+    placement = planner.plan(state)
+    assert judged  # the rescue simulated its candidates
+    candidate = state.pallet.candidate(state.buffer[placement.slot], placement.orientation, *placement.cell)
+    assert StabilityOracle(quick).judge(state.pallet, candidate).stable
