@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import os
 import re
-import resource
 import subprocess
 import sys
+import tempfile
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -58,17 +59,27 @@ def test_documented_block_runs(code: str):
     if code.lstrip().startswith(SKIP):
         pytest.skip("marked illustrative only")
     env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
-    before = _children_cpu_s()
-    try:
-        done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
-                              timeout=TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"the block ran over {TIMEOUT_S} s of wall time")
-    assert done.returncode == 0, f"the block failed:\n{code}\n--- stderr (end) ---\n{done.stderr[-3000:]}"
-    cpu = _children_cpu_s() - before
+    returncode, stderr, cpu = _run_block(code, env)
+    assert returncode == 0, f"the block failed:\n{code}\n--- stderr (end) ---\n{stderr[-3000:]}"
     assert cpu < CPU_LIMIT_S, f"the block took {cpu:.1f} s of CPU; keep documented blocks short (the `quick` preset)"
 
 
-def _children_cpu_s() -> float:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
+def _run_block(code: str, env: dict) -> tuple[int, str, float]:
+    """(exit code, stderr, CPU seconds of the block's own process tree), from the block's own rusage:
+    the process-wide children's total would also count other tests' workers reaped meanwhile."""
+    with tempfile.TemporaryFile() as err:
+        process = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                                   stderr=err)
+        deadline = time.monotonic() + TIMEOUT_S
+        while True:
+            pid, status, usage = os.wait4(process.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.monotonic() > deadline:
+                process.kill()
+                process.wait()
+                pytest.fail(f"the block ran over {TIMEOUT_S} s of wall time")
+            time.sleep(0.05)
+        process.returncode = os.waitstatus_to_exitcode(status)  # reaped here: Popen must not wait again
+        err.seek(0)
+        return process.returncode, err.read().decode(errors="replace"), usage.ru_utime + usage.ru_stime
