@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
+import pallet_suite.torch_cpu  # noqa: F401  (subnormals flushed: see the module)
 from pallet_suite.boxes import Box
 from pallet_suite.cells import MASK_CHANNELS, NAMES, OptionEncoder
 from pallet_suite.masks.config import NetworkConfigError, fields, size

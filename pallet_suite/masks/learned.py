@@ -40,6 +40,7 @@ import numpy as np
 import torch
 from numpy.lib.stride_tricks import sliding_window_view
 
+import pallet_suite.torch_cpu  # noqa: F401  (subnormals flushed: see the module)
 from pallet_suite.atomic import atomic_write
 from pallet_suite.boxes import Box
 from pallet_suite.cells import MASK_CHANNELS

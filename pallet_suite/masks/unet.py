@@ -18,6 +18,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+import pallet_suite.torch_cpu  # noqa: F401  (subnormals flushed: see the module)
 from pallet_suite.masks.config import NetworkConfigError, fields, size
 
 KIND = "unet3d"
