@@ -1,10 +1,10 @@
-import multiprocessing
 import os
 import signal
 
 import numpy as np
 import pytest
 
+from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.farm import FarmError, LabelFarm
 from pallet_suite.labelling.labeller import Labeller
 
@@ -43,18 +43,21 @@ def test_killed_worker_is_retried_without_lost_or_duplicate_labels(quick, quick_
 
     def kill_a_worker(item):
         seen.append(item.index)
-        if not killed:
-            victim = multiprocessing.active_children()[0]
+        if not killed:  # one of the farm's own workers (other tests may leave children of this process)
+            victim = next(iter(farm._pool._processes.values()))
             os.kill(victim.pid, signal.SIGKILL)
             killed.append(victim.pid)
 
-    records = quick_records
+    # each query four times under its own index, so that jobs are still out when the first result
+    # comes back and the kill breaks the pool (with four records all could be done by then)
+    records = [Record(100 + i, r.query) for i, r in enumerate(quick_records * 4)]
+    original = {100 + i: r.index for i, r in enumerate(quick_records * 4)}
     with LabelFarm(quick, workers=2) as farm:
         results = farm.run(records, on_result=kill_a_worker)
         assert farm.restarts >= 1
     assert sorted(seen) == sorted(r.index for r in records)  # every label once, none twice
     for item in results:
-        assert np.array_equal(item.label, serial[item.index])
+        assert np.array_equal(item.label, serial[original[item.index]])
 
 
 def test_farm_rejects_bad_setup(quick, quick_records):
