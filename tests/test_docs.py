@@ -2,7 +2,10 @@
 
 A block runs as a newcomer would paste it: by itself (nothing from the blocks above it), from the
 repository root, headless (MUJOCO_GL=egl). It must stay short: at most `CPU_LIMIT_S` seconds of
-CPU (measured, so a loaded machine does not fail it), and `TIMEOUT_S` of wall time catches a hang. A block whose first line is
+CPU (measured, so a loaded machine does not fail it), and `TIMEOUT_S` of wall time catches a hang.
+The limit leaves room for what no block can avoid: importing torch, robosuite and SB3 alone costs 3-5 s
+of CPU, and CPU time itself varies about 1.5x between runs on a shared 2-core runner (the robosuite
+training block took 7-10 s here and 11.5 s on CI). A block whose first line is
 `# doc-test: skip` is illustrative only and is not run (see docs/training.md).
 """
 from __future__ import annotations
@@ -20,7 +23,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = "# doc-test: skip"
-CPU_LIMIT_S = 10.0
+CPU_LIMIT_S = 20.0
 TIMEOUT_S = 300
 FENCE = re.compile(r"^([ \t]*)```python[ \t]*\n(.*?)^\1```", re.MULTILINE | re.DOTALL)
 
