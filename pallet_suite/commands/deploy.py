@@ -5,7 +5,8 @@ checked before the confirmation prompt, so a bad one is one line and exit 2 with
 A run that does not complete exits non-zero after its report: 3 after a safe stop, 1 when refused,
 1 when `--record` was asked for and robosuite saved no demo, 1 when a `--plan` placement was not
 executed. `--plan FILE` replays a plan file on either target instead of a planner; the plan is
-checked as `pallet simulate` checks it before the robot starts, and its scenario is the run's.
+checked as `pallet simulate` checks it before the robot starts, and its scenario is the run's; on
+the cell the plan's pile must also hold under physics, or nothing moves.
 """
 from __future__ import annotations
 
@@ -141,6 +142,10 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
             registry = load_registry(tags_file)
             fault = FaultPlan.parse(inject_fault) if inject_fault else None
             check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault, plan)
+            if plan is not None:
+                from pallet_suite.planners.plan_replay import require_stable_plan
+
+                require_stable_plan(scenario, plan)
             bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
             planner = (PlanPlanner(plan) if plan is not None
                        else resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify))

@@ -31,6 +31,18 @@ def load_checked_plan(path: str | Path) -> tuple[Scenario, list[PlanStep]]:
     return scenario, steps
 
 
+def require_stable_plan(scenario: Scenario, steps: Sequence[PlanStep]) -> None:
+    """PlanError (one line) when the stability oracle, with exact placements, sees the plan's pile fall:
+    a real cell must not start building a pile that `pallet simulate` already knows collapses."""
+    from pallet_suite.simulate import simulate_plan
+
+    report = simulate_plan(scenario, list(steps))
+    if not report.stable:
+        verdict = report.steps[report.first_unstable]
+        raise PlanError(f"placements[{report.first_unstable}] is unstable under physics ({verdict['reason']}); "
+                        f"the cell will not build a pile that falls (see `pallet simulate`)")
+
+
 class PlanPlanner(Planner):
     """Plays `steps` one per decision, choosing the buffer slot that holds the step's box."""
 

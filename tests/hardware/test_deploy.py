@@ -216,6 +216,15 @@ def _plan_file(folder, boxes: list[dict], preset: str = "real") -> str:
 HEAVY6 = {"size": [12, 12, 6], "density": 1200, "rigidity": 3}  # one tag in the bundled registry
 
 
+def _overhang_plan(folder) -> str:
+    """A plan that fits the grid but topples: the 12x12x6 carton rests on a third of a 12x12x8 one."""
+    light8 = {"size": [12, 12, 8], "density": 400, "rigidity": 3}
+    path = folder / "overhang.json"
+    path.write_text(json.dumps({"preset": "real", "placements": [
+        {"box": light8, "cell": [0, 0], "orientation": 0}, {"box": HEAVY6, "cell": [8, 0], "orientation": 0}]}))
+    return str(path)
+
+
 @pytest.mark.parametrize("args,message", [
     (lambda d: ["--plan", _plan_file(d, [HEAVY6, HEAVY6])],
      "the plan needs more boxes than tag registry"),
@@ -223,6 +232,7 @@ HEAVY6 = {"size": [12, 12, 6], "density": 1200, "rigidity": 3}  # one tag in the
     (lambda d: ["--plan", _plan_file(d, [HEAVY6]), "--planner", "dbl"], "drop --planner"),
     (lambda d: ["--plan", _plan_file(d, [{**HEAVY6, "size": [12, 12, 24]}])], "larger than the pallet"),
     (lambda d: ["--plan", _plan_file(d, [HEAVY6], preset="quick")], "does not match scenario 'quick'"),
+    (lambda d: ["--plan", _overhang_plan(d)], "placements[1] is unstable under physics"),
 ])
 def test_cli_bad_plans_are_refused_before_the_prompt(args, message, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
