@@ -199,7 +199,7 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
     for episode in range(episodes):
         stepper.reset()
         planner.reset(seed + episode)
-        end = "success"
+        end, detail = "success", None
         while env.remaining > 0:
             try:
                 decision = planner.plan(PlanningState(env.pallet, env.buffer))
@@ -227,6 +227,7 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
                 row.update(arm_verdict=None, agree=False, pose_error=None)
                 placements.append(row)
                 end = result.failure
+                detail = f"{result.failure} during {result.phase}" + (f": {result.detail}" if result.detail else "")
                 break
             verdict = judge_arm(env, placed, result.body, reference_poses(env, result.planned))
             achieved = env.oracle_pose(result.body, decision.orientation)
@@ -237,8 +238,8 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
                 end = "unstable"
                 break
             env.commit_placement(placed, result.body)
-        episode_ends.append({"episode": episode, "end_reason": end, "placed": len(env.pallet.placed),
-                             "utilization": env.pallet.utilization})
+        episode_ends.append({"episode": episode, "end_reason": end, "stop_detail": detail,
+                             "placed": len(env.pallet.placed), "utilization": env.pallet.utilization})
     bar.close()
     demo_path = demo_error = None
     if record is not None:
@@ -264,5 +265,5 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
     if isinstance(planner, PlanPlanner):
         worst = min(episode_ends, key=lambda e: e["placed"])
         summary.update(plan_outcome(len(planner.steps), worst["placed"], f"episode {worst['episode']}: "
-                                    f"{worst['end_reason']}"))
+                                    f"{worst['stop_detail'] or worst['end_reason']}"))
     return {"summary": summary, "episodes": episode_ends, "placements": placements}

@@ -3,7 +3,9 @@
 Sequence: approach over the buffer box, descend, seal the vacuum, lift, rotate about z, move over
 the target, lower, release, retreat, wait for the pile to settle. Every phase has a step budget;
 a phase that runs out reports "unreachable", a box that leaves the cup reports "grasp lost", an
-arm link or a carried box that hits something while travelling reports "collision".
+arm link that touches anything, in any phase, or a carried box that hits something while travelling
+reports "collision", naming what touched what (lowering and retreating allow the box's own contacts,
+never the arm's: a forearm resting on the pile would push a real stack).
 """
 from __future__ import annotations
 
@@ -53,21 +55,23 @@ class Execution:
     ok: bool
     failure: str | None = None      # "grasp lost" | "unreachable" | "collision" | "grasp failed"
     phase: str | None = None
+    detail: str | None = None       # a collision's bodies, "robot0_forearm_link touched b6_box_lid"
     steps: int = 0
     body: int | None = None
     placed: PlacedBox | None = None
     planned: np.ndarray = field(default_factory=lambda: np.zeros(8))   # pallet-frame pose, as the oracle's
 
     def as_dict(self) -> dict:
-        return {"ok": self.ok, "failure": self.failure, "phase": self.phase, "steps": self.steps}
+        return {"ok": self.ok, "failure": self.failure, "phase": self.phase, "detail": self.detail,
+                "steps": self.steps}
 
 
 class ArmFailure(Exception):
     """Internal: a phase failed (caught by `ArmExecutor.execute` and reported in `Execution`)."""
 
-    def __init__(self, failure: str, phase: str) -> None:
-        super().__init__(f"{failure} during {phase}")
-        self.failure, self.phase = failure, phase
+    def __init__(self, failure: str, phase: str, detail: str | None = None) -> None:
+        super().__init__(f"{failure} during {phase}" + (f": {detail}" if detail else ""))
+        self.failure, self.phase, self.detail = failure, phase, detail
 
 
 def _yaw_of(mat: np.ndarray) -> float:
@@ -116,7 +120,7 @@ class ArmExecutor:
             self._carry(body, placed, planned)
             result.ok = True
         except ArmFailure as failure:
-            result.failure, result.phase = failure.failure, failure.phase
+            result.failure, result.phase, result.detail = failure.failure, failure.phase, failure.detail
             self._hold(False, 2)
         result.steps = self.steps - start
         return result
@@ -226,8 +230,9 @@ class ArmExecutor:
             self._step(action)
             if carrying is not None and self.env.held != carrying:
                 raise ArmFailure("grasp lost", phase)
-            if not contact_ok and self._collision(carrying):
-                raise ArmFailure("collision", phase)
+            hit = self._collision(None if contact_ok else carrying)
+            if hit is not None:
+                raise ArmFailure("collision", phase, hit)
         raise ArmFailure("unreachable", phase)
 
     def _hold(self, grip: bool, steps: int, phase: str | None = None) -> None:
@@ -260,8 +265,9 @@ class ArmExecutor:
                 return True
         return False
 
-    def _collision(self, carrying: int | None) -> bool:
-        """An arm link touching anything but the arm, or the carried box touching anything."""
+    def _collision(self, carrying: int | None) -> str | None:
+        """What an arm link touches that is not the arm, or what the box `carrying` touches, as
+        "A touched B"; None when nothing does."""
         env = self.env
         data = env.sim.data._data
         model = env.sim.model._model
@@ -269,10 +275,13 @@ class ArmExecutor:
         for k in range(data.ncon):
             g1, g2 = data.contact[k].geom1, data.contact[k].geom2
             r1, r2 = g1 in self._robot_geoms, g2 in self._robot_geoms
+            b1, b2 = model.geom_bodyid[g1], model.geom_bodyid[g2]
             if r1 != r2:
-                return True
+                link, other = (b1, b2) if r1 else (b2, b1)
+                return f"{model.body(link).name} touched {model.body(other).name}"
             if held_body >= 0:
-                b1, b2 = model.body_rootid[model.geom_bodyid[g1]], model.body_rootid[model.geom_bodyid[g2]]
-                if held_body in (b1, b2) and b1 != b2:
-                    return True
-        return False
+                root1, root2 = model.body_rootid[b1], model.body_rootid[b2]
+                if held_body in (root1, root2) and root1 != root2:
+                    other = b2 if root1 == held_body else b1
+                    return f"the carried box touched {model.body(other).name}"
+        return None
