@@ -22,6 +22,7 @@ from pallet_suite.hardware.can.bus import check_log_path, resolve_bus
 from pallet_suite.hardware.cell import open_cell
 from pallet_suite.hardware.errors import CameraError, HardwareError, MotionError, SafetyStop, TagError
 from pallet_suite.hardware.motion.calibration import Calibration, load_calibration
+from pallet_suite.hardware.motion.clearance import PileClearance
 from pallet_suite.hardware.motion.plan import MotionPlanner
 from pallet_suite.hardware.pile import Executed, judge_pile
 from pallet_suite.hardware.sim.faults import CAMERA_KINDS, FaultPlan
@@ -161,8 +162,8 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
     Whatever ends the run early — a safety stop, a bus or camera fault, any exception, Ctrl-C —
     quick-stops every drive and turns the valve off (once, nothing sent afterwards); the summary
     has status "safe_stop" and names the joint or device and the reason. A tag or pose that
-    cannot be trusted or reached ends the run "refused" with the message, after the same safe
-    stop. `fault` rehearses a fault on the simulated cell (dry runs only); `judge` feeds the
+    cannot be trusted or reached, or a placement whose joint path would bring an arm link onto
+    the pile (`PileClearance`), ends the run "refused" with the message, after the same safe stop. `fault` rehearses a fault on the simulated cell (dry runs only); `judge` feeds the
     reached poses to the stability oracle (per-box verdicts in the placements, `pile_stable` in
     the summary); `picture` writes a PNG of the run. A PlanPlanner places the plan's boxes only
     (the simulated infeed delivers them in the plan's order), and the summary says how many of its
@@ -174,6 +175,7 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
     check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault, plan)
     bus = resolve_bus(can_interface, can_channel, bitrate, calibration.can.bitrate, dry_run)
     motion = MotionPlanner(calibration)
+    clearance = PileClearance(calibration)
     detector = TagDetector(registry.tag_size)
     source = open_camera(camera, calibration, registry, seed)
     rng = np.random.default_rng(seed)
@@ -230,6 +232,9 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
                 break
             stack_top = float(pallet.heightmap.max()) * calibration.metres_per_cell
             waypoints = motion.pick_and_place(chosen.pick, placed, stack_top, q)
+            contact = clearance.first_contact(pallet.placed, q, waypoints)
+            if contact is not None:
+                raise MotionError(f"box {index} at cell {tuple(placed.cell)}: the arm's {contact}")
             latencies.append((time.perf_counter() - t0) * 1000.0)
             record = {"index": index, "tag": chosen.tag_id, "box": chosen.box.to_dict(), "slot": decision.slot,
                       "orientation": decision.orientation, "cell": [*placed.cell]}

@@ -77,6 +77,35 @@ def first_fit() -> FirstFitPlanner:
     return FirstFitPlanner()
 
 
+class FloorFirstPlanner(Planner):
+    """The lowest fully supported cell, far rows (large x, away from the robot) first, orientation 0
+    before 1: floor first and far to near, as a real cell builds, so the arm never reaches over a
+    stack much taller than the box it places (first-fit's tower at (0, 0) makes the forearm meet it)."""
+
+    name = "floor-first"
+
+    def plan(self, state: PlanningState) -> Placement:
+        pallet = state.pallet
+        best = None
+        for slot, box in enumerate(state.buffer):
+            if box is None:
+                continue
+            for orientation in pallet.scenario.orientations:
+                lx, ly, _ = pallet.extent(box, orientation)
+                for x in reversed(range(pallet.shape[0])):
+                    for y in range(pallet.shape[1]):
+                        if pallet.fits(box, orientation, x, y) and pallet.support(x, y, (lx, ly, 0))[0] == 1.0:
+                            z = int(pallet.heightmap[x:x + lx, y:y + ly].max())
+                            if best is None or z < best[0]:
+                                best = (z, Placement(slot, orientation, (x, y)))
+        return best[1] if best is not None else Placement(0, 0, (0, 0))
+
+
+@pytest.fixture
+def floor_first() -> FloorFirstPlanner:
+    return FloorFirstPlanner()
+
+
 def edited_calibration(tmp_path, edit, speed_up: bool = True):
     """The bundled calibration (joints four times faster) after `edit(data)`, written to `tmp_path`, loaded."""
     data = yaml.safe_load(DEFAULT_CALIBRATION.read_text())

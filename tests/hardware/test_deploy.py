@@ -23,11 +23,11 @@ from tests.hardware.buslog import assert_safe_stop
 
 
 @pytest.mark.parametrize("drives,log_name", [("fast_calibration", "cell.blf"), ("standard_calibration", "cell.log")])
-def test_dry_run_places_all_nine_boxes_within_tolerance_on_a_stable_pile(drives, log_name, request, real, first_fit,
+def test_dry_run_places_all_nine_boxes_within_tolerance_on_a_stable_pile(drives, log_name, request, real, floor_first,
                                                                           registry, channel, tmp_path):
     fast_calibration = request.getfixturevalue(drives)
     log = tmp_path / log_name
-    report = run_hardware_deploy(real, first_fit, camera="synthetic", can_interface="virtual", can_channel=channel,
+    report = run_hardware_deploy(real, floor_first, camera="synthetic", can_interface="virtual", can_channel=channel,
                                  dry_run=True, can_log=str(log), seed=0, progress=False,
                                  calibration=fast_calibration, registry=registry, picture=str(tmp_path / "run.png"))
     summary, placements = report["summary"], report["placements"]
