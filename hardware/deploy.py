@@ -11,7 +11,7 @@ import math
 import statistics
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import can
 import numpy as np
@@ -33,7 +33,7 @@ from pallet_suite.boxes import BoxSequence
 from pallet_suite.errors import PlacementError, PlanError
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.plan import PlanStep
-from pallet_suite.planners.base import Planner, PlanningState
+from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.planners.plan_replay import PlanPlanner, arrival_order, plan_outcome
 from pallet_suite.scenario import Scenario
 
@@ -128,6 +128,25 @@ def plan_tags(registry: TagRegistry, steps: Sequence[PlanStep]) -> list[int]:
         raise TagError(f"the plan needs more boxes than tag registry {registry.source} has: {exc}") from None
 
 
+def arm_reach(motion: MotionPlanner, clearance: PileClearance, pallet: PalletState, seen: Sequence,
+              q: np.ndarray, stack_top: float) -> Callable[[Placement], bool]:
+    """Whether the arm, now at `q`, can carry out a placement of a box `seen` on the buffer: it fits,
+    its six waypoints solve, and its joint path keeps the links clear of the pile."""
+
+    def reachable(placement: Placement) -> bool:
+        chosen = seen[placement.slot] if 0 <= placement.slot < len(seen) else None
+        if chosen is None:
+            return False
+        try:
+            placed = pallet.candidate(chosen.box, placement.orientation, *placement.cell)
+            waypoints = motion.pick_and_place(chosen.pick, placed, stack_top, q)
+        except (PlacementError, MotionError):
+            return False
+        return clearance.first_contact(pallet.placed, q, waypoints) is None
+
+    return reachable
+
+
 def check_inputs(scenario: Scenario, camera: str, dry_run: bool, can_log: str | None, calibration: Calibration,
                  registry: TagRegistry, fault: FaultPlan | None, plan: Sequence[PlanStep] | None = None) -> None:
     """Everything that can be checked before the cell moves; HardwareError (one line) naming the first problem.
@@ -219,7 +238,9 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
                 if s is not None and s.tag_id in placed_tags:
                     raise TagError(f"tag {s.tag_id} was already placed on the pallet: refusing a duplicate reading")
             t0 = time.perf_counter()
-            decision = planner.plan(PlanningState(pallet, tuple(s.box if s else None for s in seen)))
+            stack_top = float(pallet.heightmap.max()) * calibration.metres_per_cell
+            reach = arm_reach(motion, clearance, pallet, seen, q, stack_top)
+            decision = planner.plan(PlanningState(pallet, tuple(s.box if s else None for s in seen), reach))
             if not 0 <= decision.slot < len(seen) or seen[decision.slot] is None:
                 status = "empty_slot"
                 break
@@ -230,7 +251,6 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
                 status = "infeasible"
                 log.warning("box %d: %s", index, exc)
                 break
-            stack_top = float(pallet.heightmap.max()) * calibration.metres_per_cell
             waypoints = motion.pick_and_place(chosen.pick, placed, stack_top, q)
             contact = clearance.first_contact(pallet.placed, q, waypoints)
             if contact is not None:

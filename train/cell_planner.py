@@ -8,7 +8,9 @@ is reported apart from the pure learned planner. When the mask allows no cell at
 judged by physics alone, that ended 2 of the 5 episodes verification otherwise loses), it also
 rescues the decision: the policy's K most likely placements among the cells where the box merely fits are
 checked the same way, and the planner gives up only if none of them holds (up to 2K x `samples`
-simulations).
+simulations). A state that says what the robot can reach (`PlanningState.reachable`, set by the
+real cell) has the policy's 32 best placements filtered by it first, so the planner plays its best
+placement the arm can carry out.
 """
 from __future__ import annotations
 
@@ -24,6 +26,9 @@ from pallet_suite.planners.verify import first_holding, verify_candidates
 from pallet_suite.scenario import Scenario
 from pallet_suite.train.cell_obs import CellObserver
 from pallet_suite.train.cell_policy import CellPolicy
+
+
+REACHABLE_POOL = 32  # ranked placements the robot's reach may filter, best first
 
 
 class CellPolicyPlanner(Planner):
@@ -64,10 +69,30 @@ class CellPolicyPlanner(Planner):
     def plan(self, state: PlanningState) -> Placement:
         if not any(b is not None for b in state.buffer):
             raise PalletError("the buffer is empty: nothing to place")
-        ranked = self.ranked(state, max(1, self.verify))
+        ranked = self._reachable(state, self.ranked(state, self._pool(state)))
         if not self.verify:
             return ranked[0] if ranked else give_up(state)  # the env ends the episode as infeasible, as in training
         if ranked:
             return verify_candidates(self.oracle, state, ranked, self.samples, self.rng)
-        rescued = first_holding(self.oracle, state, self.ranked(state, self.verify, self.fits), self.samples, self.rng)
+        rescue = self._reachable(state, self.ranked(state, self._pool(state), self.fits))
+        rescued = first_holding(self.oracle, state, rescue, self.samples, self.rng)
         return rescued if rescued is not None else give_up(state)
+
+    def _pool(self, state: PlanningState) -> int:
+        """How many ranked placements to draw: `verify` (at least one), or `REACHABLE_POOL` when the
+        robot's reach must filter them first."""
+        return max(1, self.verify) if state.reachable is None else max(REACHABLE_POOL, self.verify)
+
+    def _reachable(self, state: PlanningState, ranked: list[Placement]) -> list[Placement]:
+        """The first max(1, verify) placements of `ranked` that the robot can carry out (all of them
+        when the state sets no reach)."""
+        wanted = max(1, self.verify)
+        if state.reachable is None:
+            return ranked[:wanted]
+        reachable: list[Placement] = []
+        for placement in ranked:  # in order, stopping early: a reach check costs IK and a collision sweep
+            if len(reachable) == wanted:
+                break
+            if state.reachable(placement):
+                reachable.append(placement)
+        return reachable

@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Callable
 
 from pallet_suite.boxes import Box
 from pallet_suite.pallet import PalletState
@@ -19,10 +20,17 @@ class Placement:
 
 @dataclass(frozen=True)
 class PlanningState:
-    """What a planner sees: the pallet (grid and settled poses) and the buffer (None = empty slot)."""
+    """What a planner sees: the pallet (grid and settled poses) and the buffer (None = empty slot).
+
+    `reachable`, set by a deployment, says whether the robot can carry out a placement that fits
+    (its arm clears the pile on the way, for instance); None means every placement that fits. A
+    planner that ranks its options plays its best reachable one; the deployment still checks
+    whatever it is given.
+    """
 
     pallet: PalletState
     buffer: tuple[Box | None, ...]
+    reachable: Callable[[Placement], bool] | None = field(default=None, compare=False)
 
 
 class Planner(ABC):

@@ -121,3 +121,27 @@ def test_verification_rescues_a_decision_the_mask_forbids_entirely(quick):
     assert judged  # the rescue simulated its candidates
     candidate = state.pallet.candidate(state.buffer[placement.slot], placement.orientation, *placement.cell)
     assert StabilityOracle(quick).judge(state.pallet, candidate).stable
+
+
+@pytest.mark.parametrize("verify", [0, 2])
+def test_the_planner_plays_its_best_placement_the_robot_can_reach(run_dir, quick, verify):
+    """A state that says what the robot can reach: the policy's favourite is skipped when it is out of
+    reach, the next best reachable one is played, in the policy's order, and reach is asked lazily."""
+    from pallet_suite.planners.options import give_up
+
+    planner = PolicyPlanner.load(run_dir, scenario=quick, verify=verify)
+    free = PlanningState(PalletState(quick), tuple(quick.box_types[:quick.buffer_size]))
+    ranked = planner.ranked(free, 4)
+    asked = []
+
+    def reachable(placement):
+        asked.append(placement)
+        return placement != ranked[0]
+
+    played = planner.plan(PlanningState(free.pallet, free.buffer, reachable))
+    assert played != ranked[0] and played in ranked[1:]
+    assert asked[:2] == ranked[:2] and len(asked) <= 1 + max(1, verify)
+    if verify == 0:
+        assert played == ranked[1]
+    nowhere = PlanningState(free.pallet, free.buffer, lambda placement: False)
+    assert planner.plan(nowhere) == give_up(nowhere)
