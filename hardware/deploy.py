@@ -182,11 +182,13 @@ def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_r
     quick-stops every drive and turns the valve off (once, nothing sent afterwards); the summary
     has status "safe_stop" and names the joint or device and the reason. A tag or pose that
     cannot be trusted or reached, or a placement whose joint path would bring an arm link onto
-    the pile (`PileClearance`), ends the run "refused" with the message, after the same safe stop. `fault` rehearses a fault on the simulated cell (dry runs only); `judge` feeds the
-    reached poses to the stability oracle (per-box verdicts in the placements, `pile_stable` in
-    the summary); `picture` writes a PNG of the run. A PlanPlanner places the plan's boxes only
-    (the simulated infeed delivers them in the plan's order), and the summary says how many of its
-    placements were executed and, if not all, which one stopped the run and why.
+    the pile (`PileClearance`), ends the run "refused" with the message, after the same safe stop.
+    The planner is told what the arm can reach (`PlanningState.reachable`). `fault` rehearses a
+    fault on the simulated cell (dry runs only); `judge` feeds the reached poses to the stability
+    oracle (per-box verdicts in the placements, `pile_stable` in the summary); `picture` writes a
+    PNG of the run. A PlanPlanner places the plan's boxes only (the simulated infeed delivers them
+    in the plan's order), and the summary says how many of its placements were executed and, if
+    not all, which one stopped the run and why.
     """
     calibration = calibration or load_calibration()
     registry = registry or load_registry()
