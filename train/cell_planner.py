@@ -14,6 +14,8 @@ placement the arm can carry out.
 """
 from __future__ import annotations
 
+from itertools import islice
+
 import numpy as np
 import torch
 
@@ -84,15 +86,7 @@ class CellPolicyPlanner(Planner):
         return max(1, self.verify) if state.reachable is None else max(REACHABLE_POOL, self.verify)
 
     def _reachable(self, state: PlanningState, ranked: list[Placement]) -> list[Placement]:
-        """The first max(1, verify) placements of `ranked` that the robot can carry out (all of them
-        when the state sets no reach)."""
-        wanted = max(1, self.verify)
-        if state.reachable is None:
-            return ranked[:wanted]
-        reachable: list[Placement] = []
-        for placement in ranked:  # in order, stopping early: a reach check costs IK and a collision sweep
-            if len(reachable) == wanted:
-                break
-            if state.reachable(placement):
-                reachable.append(placement)
-        return reachable
+        """The first max(1, verify) placements of `ranked` that the robot can carry out (any, when the
+        state sets no reach); asked lazily, since a reach check costs IK and a collision sweep."""
+        reachable = ranked if state.reachable is None else filter(state.reachable, ranked)
+        return list(islice(reachable, max(1, self.verify)))

@@ -66,9 +66,9 @@ class PileClearance:
         return spec.compile()
 
     def first_contact(self, pile: Sequence[PlacedBox], start: np.ndarray, waypoints: Sequence[Waypoint]) -> str | None:
-        """"<link> would touch the box at cell (x, y, z) moving to '<waypoint>'" for the first sampled
-        configuration, from `start` through each waypoint's joint target in turn, that brings an arm
-        link within the margin of a pile box; None when the whole path keeps clear."""
+        """The first sampled configuration, from `start` through each waypoint's joint target in turn,
+        that brings an arm link within the margin of a pile box, as "<link> would touch the box at
+        cell (x, y, z) moving to '<waypoint>'"; None when the whole path keeps clear."""
         if not pile:
             return None
         model = self._model(pile)

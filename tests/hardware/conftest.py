@@ -1,7 +1,8 @@
-"""Fixtures of the hardware tests: the cell calibration (and a faster-moving copy), the arm model, a first-fit planner."""
+"""Fixtures of the hardware tests: the cell calibration (and a faster-moving copy), the arm model, first-fit and floor-first planners."""
 from __future__ import annotations
 
 import itertools
+from typing import Iterator
 
 import pytest
 import yaml
@@ -53,23 +54,31 @@ def registry():
     return load_registry()
 
 
+def supported_options(state: PlanningState, far_first: bool = False) -> Iterator[tuple[int, Placement]]:
+    """(drop height, placement) of every fully supported cell where a buffer box fits, in scan order:
+    slot, orientation (0 before 1), x (far rows, away from the robot, first when `far_first`), y."""
+    pallet = state.pallet
+    for slot, box in enumerate(state.buffer):
+        if box is None:
+            continue
+        for orientation in pallet.scenario.orientations:
+            lx, ly, lz = extent = pallet.extent(box, orientation)
+            rows = reversed(range(pallet.shape[0])) if far_first else range(pallet.shape[0])
+            for x in rows:
+                for y in range(pallet.shape[1]):
+                    if pallet.fits(box, orientation, x, y) and pallet.support(x, y, extent)[0] == 1.0:
+                        yield int(pallet.heightmap[x:x + lx, y:y + ly].max()), Placement(slot, orientation, (x, y))
+
+
 class FirstFitPlanner(Planner):
-    """Lowest fully supported cell, scanning x then y, orientation 0 before 1 (a tiny planner for tests)."""
+    """The first fully supported cell, scanning x then y (a tiny planner for tests; it builds a tower
+    at (0, 0) first)."""
 
     name = "first-fit"
 
     def plan(self, state: PlanningState) -> Placement:
-        pallet = state.pallet
-        for slot, box in enumerate(state.buffer):
-            if box is None:
-                continue
-            for orientation in pallet.scenario.orientations:
-                extent = pallet.extent(box, orientation)
-                for x in range(pallet.shape[0]):
-                    for y in range(pallet.shape[1]):
-                        if pallet.fits(box, orientation, x, y) and pallet.support(x, y, extent)[0] == 1.0:
-                            return Placement(slot, orientation, (x, y))
-        return Placement(0, 0, (0, 0))
+        first = next(supported_options(state), None)
+        return first[1] if first is not None else Placement(0, 0, (0, 0))
 
 
 @pytest.fixture
@@ -78,27 +87,15 @@ def first_fit() -> FirstFitPlanner:
 
 
 class FloorFirstPlanner(Planner):
-    """The lowest fully supported cell, far rows (large x, away from the robot) first, orientation 0
-    before 1: floor first and far to near, as a real cell builds, so the arm never reaches over a
-    stack much taller than the box it places (first-fit's tower at (0, 0) makes the forearm meet it)."""
+    """The lowest fully supported cell, far rows first: floor first and far to near, as a real cell
+    builds, so the arm never reaches over a stack much taller than the box it places (first-fit's
+    tower at (0, 0) makes the forearm meet it)."""
 
     name = "floor-first"
 
     def plan(self, state: PlanningState) -> Placement:
-        pallet = state.pallet
-        best = None
-        for slot, box in enumerate(state.buffer):
-            if box is None:
-                continue
-            for orientation in pallet.scenario.orientations:
-                lx, ly, _ = pallet.extent(box, orientation)
-                for x in reversed(range(pallet.shape[0])):
-                    for y in range(pallet.shape[1]):
-                        if pallet.fits(box, orientation, x, y) and pallet.support(x, y, (lx, ly, 0))[0] == 1.0:
-                            z = int(pallet.heightmap[x:x + lx, y:y + ly].max())
-                            if best is None or z < best[0]:
-                                best = (z, Placement(slot, orientation, (x, y)))
-        return best[1] if best is not None else Placement(0, 0, (0, 0))
+        lowest = min(supported_options(state, far_first=True), key=lambda option: option[0], default=None)
+        return lowest[1] if lowest is not None else Placement(0, 0, (0, 0))
 
 
 @pytest.fixture
