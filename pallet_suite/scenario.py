@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -179,12 +180,53 @@ def load_scenario(preset: str | None = None, path: str | Path | None = None) -> 
         raise ScenarioError(f"{file}: {exc}") from None
 
 
-def resolve_scenario(preset: str | None, scenario_file: str | Path | None, default: str = "paper") -> Scenario:
-    """The CLI's rule: --scenario FILE wins, then --preset NAME, then the default preset (an empty name is an error,
-    never the default)."""
-    if scenario_file is not None:
-        return load_scenario(path=scenario_file)
-    return load_scenario(preset=default if preset is None else preset)
+# The one default of every entry point that takes a palletising problem (gym env, CLI, labeller): the
+# paper's setting. Entry points whose job is to drive the arm (the robosuite task, `pallet deploy`) pass
+# ARM_PRESET, the bundled scenario that names the cell's arm.
+DEFAULT_PRESET = "paper"
+ARM_PRESET = "real"
+
+
+def resolve_scenario(preset: str | None = None, scenario: Scenario | Mapping[str, Any] | str | Path | None = None,
+                     default: str = DEFAULT_PRESET) -> Scenario:
+    """The one rule by which the gym env, the robosuite task, the CLI and the labeller pick their scenario.
+
+    `preset` is a bundled scenario's name (or, as `--preset` takes it, a scenario file's path: an
+    existing file wins over a name, as for every bundled asset); `scenario` is a Scenario, a scenario
+    mapping (`Scenario.to_dict()`'s form) or a scenario file. Both given is a ScenarioError (neither
+    silently wins); neither is the `default` preset (DEFAULT_PRESET unless the entry point drives the
+    arm). An empty name or path is an error, never the default.
+    """
+    if preset is not None and scenario is not None:
+        raise ScenarioError(f"give a preset or a scenario, not both (got preset {preset!r} and scenario "
+                            f"{_described(scenario)})")
+    if scenario is None:
+        return _preset_scenario(default if preset is None else preset)
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, Mapping):
+        return parse_scenario(dict(scenario), source="scenario mapping")
+    if isinstance(scenario, (str, Path)):
+        if not str(scenario).strip():
+            raise ScenarioError("an empty scenario path (give a scenario file, or preset= a bundled name)")
+        return load_scenario(path=scenario)
+    raise ScenarioError(f"a scenario is a Scenario, a mapping or a file, got {type(scenario).__name__}")
+
+
+def _preset_scenario(preset: str) -> Scenario:
+    """The scenario `preset` names: an existing file at that path, else the bundled preset (ScenarioError if neither)."""
+    if isinstance(preset, (str, Path)) and str(preset).strip() and Path(preset).is_file():
+        return load_scenario(path=preset)
+    return load_scenario(preset=preset)
+
+
+def _described(scenario: object) -> str:
+    """A short name of a `scenario` argument for an error line."""
+    if isinstance(scenario, Scenario):
+        return f"Scenario {scenario.name!r}"
+    if isinstance(scenario, Mapping):
+        return "a mapping"
+    return repr(str(scenario))[:80]
 
 
 # Known fields of a scenario file, by section (a key outside these is a typo, refused with a "did you mean").

@@ -68,3 +68,45 @@ def test_non_utf8_scenario_is_a_scenario_error(tmp_path):
     (tmp_path / "s.yaml").write_bytes(b"name: \xff\xfe\n")
     with pytest.raises(ScenarioError, match="not UTF-8"):
         load_scenario(path=tmp_path / "s.yaml")
+
+
+# ---- resolve_scenario: the one rule of the gym env, the robosuite task, the CLI and the labeller ----------
+
+
+def test_resolver_refuses_a_preset_and_a_scenario_together(quick):
+    from pallet_suite.scenario import resolve_scenario
+
+    for scenario in (quick, quick.to_dict(), asset("scenarios", "quick.yaml")):
+        with pytest.raises(ScenarioError, match="not both"):
+            resolve_scenario("paper", scenario)
+
+
+def test_resolver_default_is_the_paper_preset_unless_told(paper):
+    from pallet_suite.scenario import ARM_PRESET, DEFAULT_PRESET, resolve_scenario
+
+    assert DEFAULT_PRESET == "paper" and resolve_scenario() == paper
+    assert resolve_scenario(default=ARM_PRESET).name == "real"
+
+
+def test_resolver_takes_every_form_of_one_scenario(quick, tmp_path):
+    from pallet_suite.scenario import resolve_scenario
+
+    file = asset("scenarios", "quick.yaml")
+    forms = [resolve_scenario("quick"), resolve_scenario(str(file)), resolve_scenario(scenario=file),
+             resolve_scenario(scenario=quick), resolve_scenario(scenario=quick.to_dict())]
+    assert {(s.name, s.catalog, s.grid_shape) for s in forms} == {(quick.name, quick.catalog, quick.grid_shape)}
+    assert resolve_scenario(scenario=quick) is quick
+
+
+@pytest.mark.parametrize("preset, scenario, match", [
+    ("", None, "a preset is a bundled scenario's name"),
+    ("nope", None, "unknown preset 'nope'"),
+    (None, "", "empty scenario path"),
+    (None, 3, "a scenario is a Scenario, a mapping or a file, got int"),
+    (None, "/nonexistent.yaml", "not found"),
+])
+def test_resolver_refuses_empty_unknown_and_ill_typed_choices(preset, scenario, match):
+    from pallet_suite.scenario import resolve_scenario
+
+    with pytest.raises(ScenarioError, match=match):
+        resolve_scenario(preset, scenario)

@@ -9,7 +9,7 @@ import click
 
 from pallet_suite.bundled import KINDS, resolve_asset
 from pallet_suite.errors import PalletError
-from pallet_suite.scenario import Scenario, resolve_scenario
+from pallet_suite.scenario import DEFAULT_PRESET, Scenario, resolve_scenario
 
 
 class Bundled(click.ParamType):
@@ -46,20 +46,21 @@ class FiniteRange(click.FloatRange):
         return number
 
 
-def scenario_options(default: str = "paper") -> Callable:
-    """Adds --preset NAME|PATH and --scenario FILE; the command receives `scenario: Scenario`."""
+def scenario_options(default: str = DEFAULT_PRESET) -> Callable:
+    """Adds --preset NAME|PATH and --scenario FILE (not both: `resolve_scenario`'s rule, a usage error here);
+    the command receives `scenario: Scenario`."""
 
     def decorate(func: Callable) -> Callable:
         @click.option("--preset", type=Bundled("scenarios"), default=None,
                       help=f"Bundled scenario by name (`pallet assets` lists them; default {default}) or a scenario "
                            "YAML file.")
         @click.option("--scenario", "scenario_file", type=click.Path(dir_okay=False), default=None,
-                      help="Scenario YAML file (overrides --preset).")
+                      help="Scenario YAML file (instead of --preset; not both).")
         @functools.wraps(func)
         def wrapper(*args, preset: str | None, scenario_file: str | None, **kwargs):
-            # --preset arrives as a path (its `Bundled` type resolved the name); --scenario still wins.
-            chosen = scenario_file if scenario_file is not None else preset
-            return func(*args, scenario=resolve_scenario(None, chosen, default), **kwargs)
+            if preset is not None and scenario_file is not None:
+                raise click.UsageError("give --preset or --scenario, not both")
+            return func(*args, scenario=resolve_scenario(preset, scenario_file, default), **kwargs)
 
         return wrapper
 

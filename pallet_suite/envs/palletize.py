@@ -7,6 +7,8 @@ Observation (all float32 in [0, 1]):
           rigidity scaled as above. An empty slot is an all-zero row (real boxes have positive
           sizes, so it is unambiguous).
 Action: MultiDiscrete([N, O, L, W]) = (buffer slot, index into `scenario.orientations`, x, y).
+Scenario: `preset=` a bundled name or `scenario=` a Scenario, mapping or file, not both; neither is the
+`paper` preset (`pallet_suite.scenario.resolve_scenario`, the rule of every entry point).
 
 A step asks the mask provider for the box's L x W feasible map, moves (x, y) to the nearest
 feasible cell (ties broken with the env's seeded RNG) — with a scenario that names an arm (`real`),
@@ -35,6 +37,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -52,20 +55,12 @@ from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import StabilityOracle, Verdict, commit
 from pallet_suite.planners.base import PlanningState
 from pallet_suite.render import HEIGHT, WIDTH, draw_pallet, render_mujoco
-from pallet_suite.scenario import Scenario, load_scenario
+from pallet_suite.scenario import Scenario, resolve_scenario
 
 CHOICES = ("policy", "random")
 RENDER_FPS = 4
 # matplotlib GUI backends tried, in order, for render_mode="human".
 GUI_BACKENDS = ("macosx", "qtagg", "gtk4agg", "gtk3agg", "tkagg", "wxagg")
-
-
-def _resolve(preset: str | None, scenario: Scenario | str | Path | None) -> Scenario:
-    if isinstance(scenario, Scenario):
-        return scenario
-    if scenario is not None:
-        return load_scenario(path=scenario)
-    return load_scenario(preset=preset or "paper")
 
 
 def marginal_action_mask(maps: np.ndarray) -> np.ndarray:
@@ -150,7 +145,7 @@ class PalletEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": RENDER_FPS}
 
-    def __init__(self, preset: str | None = None, scenario: Scenario | str | Path | None = None,
+    def __init__(self, preset: str | None = None, scenario: Scenario | Mapping[str, Any] | str | Path | None = None,
                  mask: str | MaskProvider = "none", mask_checkpoint: str | Path | None = None,
                  seed: int | None = None, max_steps: int | None = None,
                  empty_slot_penalty: float | None = None, end_on_empty_slot: bool = False,
@@ -163,7 +158,7 @@ class PalletEnv(gym.Env):
             raise PalletError(f"render_size must be (width, height) in positive pixels, got {render_size!r}")
         if selection not in CHOICES or placement not in CHOICES:
             raise PalletError(f"selection and placement must be one of {CHOICES}, got {selection!r}, {placement!r}")
-        self.scenario = _resolve(preset, scenario).with_execution_noise(execution_noise)
+        self.scenario = resolve_scenario(preset, scenario).with_execution_noise(execution_noise)
         sc = self.scenario
         self.mask = mask if isinstance(mask, MaskProvider) else make_mask(mask, sc, mask_checkpoint, seed or 0)
         self.max_steps = max_steps if max_steps is not None else 2 * len(sc.boxes)

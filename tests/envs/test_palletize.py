@@ -129,6 +129,17 @@ def test_bad_arguments_raise_pallet_errors():
         PalletEnv(preset="quick", mask="nope")
 
 
+def test_scenario_choice_follows_the_one_resolver(quick):
+    from pallet_suite.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="not both"):
+        PalletEnv(preset="paper", scenario=quick)  # it used to let the scenario win silently
+    with pytest.raises(ScenarioError, match="a preset is a bundled scenario's name"):
+        PalletEnv(preset="")  # it used to fall back to paper
+    assert PalletEnv().scenario.name == "paper"
+    assert PalletEnv(scenario=quick.to_dict()).scenario.catalog == quick.catalog
+
+
 def test_runs_under_subproc_vec_env():
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
