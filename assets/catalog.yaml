@@ -3,6 +3,9 @@
 # folders in step. Each name works wherever its option takes a path (`--preset paper`,
 # `--plan real_three`, `--checkpoint real`, `--calibration cell_nd402`); a path that exists wins.
 scenarios:
+  holdout_cartons: "hold-out (issue 22; never trained on): the real cell's pallet and arm, 10 cartons of 8 new sizes, buffer 1"
+  holdout_flat: "hold-out (issue 22; never trained on): the paper's pallet, 48 mostly flat boxes of 5 new types, buffer 5"
+  holdout_soft_heavy: "hold-out (issue 22; never trained on): the paper's pallet, 38 mostly soft heavy boxes of 5 types, buffer 5"
   paper: "the paper's simulation setting: 25 x 25 in pallet, 20 in high, 40 soft and hard boxes of 4 types, buffer 5"
   quick: "a small problem for tests and demos: 12 x 12 in pallet, 10 in high, 8 boxes, buffer 2; runs in seconds"
   real: "the paper's real cell: 24 x 24 in pallet, 20 in high, 9 large cartons of 8 types, buffer 1, rotation about z only"
