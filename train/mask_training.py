@@ -1,6 +1,6 @@
 """Supervised training of the mask network on the feasible dataset: loss, metrics, schedule, early stop.
 
-The loss covers only the cells the network must learn (`encoding.learnable`: where the box fits
+The loss covers only the cells the network must learn (`model.learnable`: where the box fits
 the pallet, and for the per-cell network also not decided by the paper's shortcuts) and that the
 record's label decides (all cells of a full map, the requested ones of a sparse map): BCE, plus optionally a soft Dice term
 (`dice_weight`), which weighs the few feasible cells of a crowded pallet as much as the many of an
@@ -180,7 +180,7 @@ def evaluate(model: MaskNet, encoding: MaskEncoding, records: Sequence[Record], 
             chunk = records[start:start + batch_size]
             inputs, target, fits, labelled = _batch(encoding, chunk)
             logits = model(inputs)
-            weight = encoding.learnable(inputs, fits) & labelled
+            weight = model.learnable(inputs, fits) & labelled
             loss_sum += float(mask_loss(logits, target, weight, dice_weight)) * len(inputs)
             pred = (logits > 0) & fits & labelled
             truth = target.bool() & labelled
@@ -237,12 +237,12 @@ def train_mask(model: MaskNet, dataset: MaskDataset, epochs: int, config: TrainC
             idx = order[step * config.batch_size:(step + 1) * config.batch_size]
             inputs, target, fits, labelled = _batch(encoding, [train[i] for i in idx])
             # Cells a sparse label leaves open count as not fitting, so they carry no loss (both
-            # encodings' learnable(inputs, fits) is fits & a map of inputs, so this is
+            # networks' learnable(inputs, fits) is fits & a map of inputs, so this is
             # learnable(inputs, fits) & labelled) and mirror with the fit map under augmentation.
             fits = fits & labelled
             if config.augment and isinstance(encoding, Encoding):
                 inputs, target, fits = augment(inputs, target, fits, rng)
-            loss = mask_loss(model(inputs), target, encoding.learnable(inputs, fits), config.dice_weight)
+            loss = mask_loss(model(inputs), target, model.learnable(inputs, fits), config.dice_weight)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()

@@ -53,8 +53,10 @@ from pallet_suite.envs.palletize import marginal_action_mask
 from pallet_suite.errors import CheckpointError, PalletError
 from pallet_suite.labelling.dataset import Record, read_shard, write_shard
 from pallet_suite.labelling.farm import BACKENDS, LabelFarm
+from pallet_suite.labelling.labeller import LabelConfig
 from pallet_suite.labelling.sparse import sparse_request
 from pallet_suite.labelling.states import Query
+from pallet_suite.masks.cellnet import CellMaskNet
 from pallet_suite.masks.learned import LearnedMask, encoding_for, load_checkpoint, new_model, save_checkpoint
 from pallet_suite.scenario import Scenario
 from pallet_suite.tensors import load_tensors
@@ -301,8 +303,11 @@ class OnlineMask:
         if not records:
             return
         if self._farm is None:
+            # Labels judge the arm's reach only for a network that can learn it (it sees cell positions);
+            # a mask trained before that keeps learning stability alone.
+            labels = LabelConfig(arm_reach=isinstance(self.model, CellMaskNet) and self.model.config.arm_reach)
             self._farm = LabelFarm(self.scenario, workers=self.config.label_workers, backend=self.config.label_backend,
-                                   address=self.config.ray_address)
+                                   config=labels, address=self.config.ray_address)
         self._farm.submit(records)
         self.pending.extend(records)
 

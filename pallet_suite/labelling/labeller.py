@@ -15,6 +15,12 @@ same state, so their labels are the same (tests/labelling/test_labeller.py check
 `Labeller.for_scenario` judges with the crush rule and static loads (`pallet_suite.physics.reach`),
 which simulate ~7 boxes per check where the oracle's load rule simulates ~20 on a 64-box
 staggered pile; tests/physics/test_fast_checks.py holds them to the load rule's labels.
+
+With a scenario that names an arm (`real`), a stable cell is feasible only if that arm can also
+carry the box there (`pallet_suite.motion.reach`, the predicate every planner and target uses), so
+a label map says where a box can go, not only where it would stand. A query has no buffer slot, so
+the labels judge the pick from slot 0; the env and the targets still check the actual slot.
+`LabelConfig(arm_reach=False)` labels stability alone (for a mask that cannot see where the arm is).
 """
 from __future__ import annotations
 
@@ -24,6 +30,7 @@ import numpy as np
 
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
+from pallet_suite.motion.reach import ArmReach
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle
 from pallet_suite.physics.world import release_pose
@@ -34,16 +41,20 @@ RULES = ("all", "majority")
 
 @dataclass(frozen=True)
 class LabelConfig:
-    """How each simulated cell is decided: `draws` noisy drops, combined by `rule`."""
+    """How each simulated cell is decided: `draws` noisy drops, combined by `rule`; with `arm_reach` (and a
+    scenario that names an arm) a stable cell the arm cannot reach is infeasible."""
 
     draws: int = 1
     rule: str = "all"
+    arm_reach: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.draws, int) or self.draws < 1:
             raise PalletError(f"draws must be a positive integer, got {self.draws!r}")
         if self.rule not in RULES:
             raise PalletError(f"rule must be one of {', '.join(RULES)}, got {self.rule!r}")
+        if not isinstance(self.arm_reach, bool):
+            raise PalletError(f"arm_reach must be true or false, got {self.arm_reach!r}")
 
     def decided(self, stable: int, unstable: int) -> bool | None:
         """The cell's label once enough draws are in, else None (so draws can stop early)."""
@@ -74,13 +85,15 @@ class Shortcuts:
 
 @dataclass(frozen=True)
 class LabelMap:
-    """A labelled map: feasible cells, which cells were simulated, how many simulations ran, and which
-    cells the map decides (all of them, unless `label` was asked for some cells only)."""
+    """A labelled map: feasible cells, which cells were simulated, how many simulations ran, which
+    cells the map decides (all of them, unless `label` was asked for some cells only) and which
+    stable cells the scenario's arm could not reach (none without an arm)."""
 
-    feasible: np.ndarray   # bool[L, W]
-    simulated: np.ndarray  # bool[L, W]
+    feasible: np.ndarray     # bool[L, W]
+    simulated: np.ndarray    # bool[L, W]
     sims: int
-    labelled: np.ndarray   # bool[L, W]: decided by a shortcut or simulated
+    labelled: np.ndarray     # bool[L, W]: decided by a shortcut or simulated
+    unreachable: np.ndarray  # bool[L, W]: stable, but out of the arm's reach (so not feasible)
 
 
 def shortcuts(state: PalletState, box: Box, orientation: int) -> Shortcuts:
@@ -97,17 +110,21 @@ def cell_rng(seed: int, x: int, y: int) -> np.random.Generator:
 
 
 class Labeller:
-    """Labels maps for one scenario; `fast=False` is the plain per-cell oracle path used as reference."""
+    """Labels maps for one scenario; `fast=False` is the plain per-cell oracle path used as reference.
+    `arm` (the scenario's arm) makes the stable cells it cannot reach infeasible."""
 
-    def __init__(self, oracle: StabilityOracle, config: LabelConfig = LabelConfig(), fast: bool = True) -> None:
-        self.oracle, self.config, self.fast = oracle, config, fast
+    def __init__(self, oracle: StabilityOracle, config: LabelConfig = LabelConfig(), fast: bool = True,
+                 arm: ArmReach | None = None) -> None:
+        self.oracle, self.config, self.fast, self.arm = oracle, config, fast, arm
 
     @classmethod
     def for_scenario(cls, scenario, config: LabelConfig = LabelConfig(), settle: SettleConfig = SettleConfig(),
                      fast: bool = True) -> "Labeller":
         """A labeller judging with the crush rule and static loads (the oracle's default load rule, which
-        simulates every box it frees, is the reference: `pallet bench labels` reports the agreement)."""
-        return cls(StabilityOracle(scenario, settle, reach="crush", static_loads=True), config, fast)
+        simulates every box it frees, is the reference: `pallet bench labels` reports the agreement);
+        with the scenario's arm judging reach when it names one and `config.arm_reach` asks for it."""
+        arm = ArmReach(scenario) if config.arm_reach and scenario.arm is not None else None
+        return cls(StabilityOracle(scenario, settle, reach="crush", static_loads=True), config, fast, arm)
 
     def label(self, state: PalletState, box: Box, orientation: int, seed: int = 0,
               cells: np.ndarray | None = None) -> LabelMap:
@@ -135,7 +152,17 @@ class Labeller:
                 sims += 1
                 verdict = self.config.decided(stable, unstable)
             feasible[x, y] = verdict
-        return LabelMap(feasible, todo, sims, ~cuts.to_simulate | todo)
+        labelled = ~cuts.to_simulate | todo
+        unreachable = self._unreachable(state, box, orientation, feasible & labelled)
+        return LabelMap(feasible & ~unreachable, todo, sims, labelled, unreachable)
+
+    def _unreachable(self, state: PalletState, box: Box, orientation: int, stable: np.ndarray) -> np.ndarray:
+        """The `stable` cells the arm cannot carry `box` to (picked from buffer slot 0); none without an arm."""
+        unreachable = np.zeros_like(stable)
+        if self.arm is not None:
+            for x, y in np.argwhere(stable):
+                unreachable[x, y] = self.arm.why_not(state, box, orientation, (int(x), int(y))) is not None
+        return unreachable
 
     def _scene_judge(self, state: PalletState, placed, scenes: dict):
         """A function rng -> Verdict for one cell: a shared compiled scene (fast) or the oracle (plain)."""

@@ -10,8 +10,14 @@ one core.
 
 The paper's two shortcuts are fixed, not learnt: a box resting on the pallet floor is stable, a box
 with under 25 % of its footprint supported is not (`decided`). Training leaves those cells out of
-the loss (`learnable`), and the network's logit there is replaced by a large fixed one, so labels
-and predictions agree on them by construction.
+the loss (`CellMaskNet.learnable`), and the network's logit there is replaced by a large fixed one,
+so labels and predictions agree on them by construction.
+
+A network for a scenario that names an arm (`arm_reach`) learns the arm's reach too, from labels
+that judge it (`pallet_suite.labelling.labeller`): it is handed where each cell lies on the pallet
+(two coordinate channels it adds itself, since reach depends on the distance to the robot, which no
+support channel holds), and floor cells are learnt rather than fixed, because a floor cell out of
+the arm's reach is not feasible. Only the low-support shortcut stays fixed.
 """
 from __future__ import annotations
 
@@ -39,33 +45,50 @@ SUPPORT = MASK_CHANNELS.index(NAMES.index("support"))
 
 @dataclass(frozen=True)
 class CellNetConfig:
-    """Input channels and hidden width of the per-cell mask network; NetworkConfigError if either is no size."""
+    """Input channels and hidden width of the per-cell mask network, and whether it learns an arm's reach
+    (`arm_reach`); NetworkConfigError if a size is no size."""
 
     in_channels: int = len(MASK_CHANNELS)
     width: int = 32
     kind: str = KIND
+    arm_reach: bool = False
 
     def __post_init__(self) -> None:
         size(self.in_channels, "in_channels")
         size(self.width, "width")
         if self.kind != KIND:
             raise NetworkConfigError(f"mask network 'kind' of the per-cell network is {KIND!r}, got {self.kind!r}")
+        if not isinstance(self.arm_reach, bool):
+            raise NetworkConfigError(f"mask network 'arm_reach' must be true or false, got {self.arm_reach!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: Any) -> "CellNetConfig":
-        """The config of a `to_dict` mapping (as read from mask.json); NetworkConfigError naming a bad field."""
-        data = fields(data, ("in_channels", "width", "kind"), ("in_channels", "width"), "per-cell mask network")
-        return cls(data["in_channels"], data["width"], data.get("kind", KIND))
+        """The config of a `to_dict` mapping (as read from mask.json; one written before `arm_reach` existed
+        learns no reach); NetworkConfigError naming a bad field."""
+        data = fields(data, ("in_channels", "width", "kind", "arm_reach"), ("in_channels", "width"),
+                      "per-cell mask network")
+        return cls(data["in_channels"], data["width"], data.get("kind", KIND), data.get("arm_reach", False))
 
 
-def decided(inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(bool[B, L, W] cells the shortcuts decide, bool[B, L, W] their verdict) for encoded inputs."""
-    floor = inputs[:, FLOOR] > 0.5
+def decided(inputs: torch.Tensor, floor_fixed: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+    """(bool[B, L, W] cells the shortcuts decide, bool[B, L, W] their verdict) for encoded inputs; with
+    `floor_fixed=False` only the low-support shortcut decides (floor cells may be out of an arm's reach)."""
     low = inputs[:, SUPPORT] < MIN_SUPPORT
+    if not floor_fixed:
+        return low & ~(inputs[:, FLOOR] > 0.5), torch.zeros_like(low)
+    floor = inputs[:, FLOOR] > 0.5
     return floor | low, floor
+
+
+def positions(inputs: torch.Tensor) -> torch.Tensor:
+    """float32[B, 2, L, W]: each cell's x / (L - 1) and y / (W - 1), where it lies on the pallet."""
+    batch, _, length, width = inputs.shape
+    x = torch.linspace(0.0, 1.0, length, dtype=inputs.dtype).view(1, 1, length, 1).expand(batch, 1, length, width)
+    y = torch.linspace(0.0, 1.0, width, dtype=inputs.dtype).view(1, 1, 1, width).expand(batch, 1, length, width)
+    return torch.cat([x, y], dim=1)
 
 
 class CellMaskNet(nn.Module):
@@ -75,16 +98,22 @@ class CellMaskNet(nn.Module):
         super().__init__()
         self.config = config
         w = config.width
-        self.body = nn.Sequential(nn.Conv2d(config.in_channels, w, 3, padding=1), nn.ReLU(),
+        inputs = config.in_channels + (2 if config.arm_reach else 0)
+        self.body = nn.Sequential(nn.Conv2d(inputs, w, 3, padding=1), nn.ReLU(),
                                   nn.Conv2d(w, w, 3, padding=1), nn.ReLU(), nn.Conv2d(w, w, 1), nn.ReLU(),
                                   nn.Conv2d(w, 1, 1))
         # NHWC convolutions run about 1.7x faster on CPU than NCHW at these widths (oneDNN)
         self.to(memory_format=torch.channels_last)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
-        logits = self.body(inputs.contiguous(memory_format=torch.channels_last)).squeeze(1)
-        fixed, verdict = decided(inputs)
+        seen = torch.cat([inputs, positions(inputs)], dim=1) if self.config.arm_reach else inputs
+        logits = self.body(seen.contiguous(memory_format=torch.channels_last)).squeeze(1)
+        fixed, verdict = decided(inputs, not self.config.arm_reach)
         return torch.where(fixed, torch.where(verdict, FIXED_LOGIT, -FIXED_LOGIT).to(logits.dtype), logits)
+
+    def learnable(self, inputs: torch.Tensor, fits: torch.Tensor) -> torch.Tensor:
+        """Cells the loss covers: where the box fits and no fixed shortcut decides."""
+        return fits & ~decided(inputs, not self.config.arm_reach)[0]
 
 
 @dataclass(frozen=True)
@@ -115,11 +144,6 @@ class CellEncoding:
             channels, fits[i] = encoder.encode(state, box, orientation)
             inputs[i] = channels[list(MASK_CHANNELS)]
         return torch.from_numpy(inputs), fits
-
-    @staticmethod
-    def learnable(inputs: torch.Tensor, fits: torch.Tensor) -> torch.Tensor:
-        """Cells the loss covers: where the box fits and the shortcuts do not decide."""
-        return fits & ~decided(inputs)[0]
 
     def to_meta(self) -> dict:
         return {"kind": KIND, "grid": list(self.grid), "scenario": self.scenario.to_dict()}

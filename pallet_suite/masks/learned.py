@@ -103,11 +103,6 @@ class Encoding:
             out[channel] = value
         return out, fits
 
-    @staticmethod
-    def learnable(inputs: torch.Tensor, fits: torch.Tensor) -> torch.Tensor:
-        """Cells the loss covers: every cell where the box fits (the U-Net learns the shortcuts too)."""
-        return fits
-
     def to_meta(self) -> dict:
         return {**asdict(self), "grid": list(self.grid)}
 
@@ -135,11 +130,13 @@ def encoding_for(scenario: Scenario, net: str = "cells") -> MaskEncoding:
 def new_model(encoding: MaskEncoding, widths: tuple[int, ...] | None = None, seed: int = 0) -> MaskNet:
     """A randomly initialised network for this encoding (seeded, without touching torch's global generator).
 
-    `widths`: the U-Net's channels per level, or (width,) of the per-cell network."""
+    `widths`: the U-Net's channels per level, or (width,) of the per-cell network, which learns the
+    arm's reach when the scenario names an arm."""
     with torch.random.fork_rng():
         torch.manual_seed(seed)
         if isinstance(encoding, CellEncoding):
-            return CellMaskNet(CellNetConfig() if widths is None else CellNetConfig(width=int(widths[0])))
+            width = CellNetConfig.width if widths is None else int(widths[0])
+            return CellMaskNet(CellNetConfig(width=width, arm_reach=encoding.scenario.arm is not None))
         config = UNetConfig(CHANNELS, encoding.grid[2]) if widths is None else UNetConfig(
             CHANNELS, encoding.grid[2], tuple(widths))
         return MaskUNet(config)

@@ -99,6 +99,11 @@ class MaskUNet(nn.Module):
         self.up = nn.ModuleList(_block(widths[i + 1] + widths[i], widths[i]) for i in reversed(range(len(widths) - 1)))
         self.head = Conv3d(widths[0], 1, kernel_size=(1, 1, config.height))
 
+    @staticmethod
+    def learnable(inputs: torch.Tensor, fits: torch.Tensor) -> torch.Tensor:
+        """Cells the loss covers: every cell where the box fits (the U-Net learns the shortcuts too)."""
+        return fits
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[1] != self.config.in_channels or x.shape[-1] != self.config.height:
             raise ValueError(f"expected (B, {self.config.in_channels}, L, W, {self.config.height}), "

@@ -3,9 +3,11 @@ import pytest
 
 from pallet_suite.errors import PalletError
 from pallet_suite.labelling.labeller import LabelConfig, Labeller, shortcuts
+from pallet_suite.motion.reach import ArmReach
 from pallet_suite.boxes import Box
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.physics.world import release_pose
 from tests.conftest import HARD6, SOFT4, SOFT6
 
 HARD4 = Box((6, 6, 4), 5000, 3)
@@ -110,3 +112,28 @@ def test_fast_path_equals_plain_path_on_paper_random_play(paper):
         a = fast.label(q.state, q.box, q.orientation, q.seed)
         b = plain.label(q.state, q.box, q.orientation, q.seed)
         assert a.sims > 0 and (a.feasible == b.feasible).all()
+
+
+def test_labels_with_an_arm_leave_out_what_it_cannot_reach(real):
+    """Beside a 14-cell pillar by the robot the forearm cannot lower a carton everywhere
+    (tests/motion/test_reach.py): with the `real` cell's arm the labels keep exactly the stable cells
+    the shared reach predicate accepts and say which they dropped; without it, stability alone."""
+    state = PalletState(real)
+    pillar = state.candidate(Box((12, 12, 14), 300, 3), 0, 0, 0)
+    state.add(pillar, release_pose(state, pillar))
+    carton = Box((12, 12, 8), 400, 3)
+    stable = Labeller.for_scenario(real, LabelConfig(arm_reach=False)).label(state, carton, 0)
+    with_arm = Labeller.for_scenario(real).label(state, carton, 0)
+    assert not stable.unreachable.any() and stable.feasible[0, 12]
+    reach = ArmReach(real)
+    expected = stable.feasible.copy()
+    for x, y in np.argwhere(stable.feasible):
+        expected[x, y] = reach.why_not(state, carton, 0, (int(x), int(y))) is None
+    assert (with_arm.feasible == expected).all()
+    assert (with_arm.unreachable == (stable.feasible & ~expected)).all()
+    assert with_arm.unreachable[0, 12] and with_arm.feasible.any()
+
+
+def test_arm_reach_must_be_a_bool():
+    with pytest.raises(PalletError, match="arm_reach"):
+        LabelConfig(arm_reach="yes")

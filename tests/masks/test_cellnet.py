@@ -4,8 +4,8 @@ import pytest
 import torch
 
 from pallet_suite.cells import CHANNELS, MASK_CHANNELS, NAMES, OptionEncoder
-from pallet_suite.masks.cellnet import CellEncoding, CellMaskNet, decided
-from pallet_suite.masks.learned import make_learned_mask
+from pallet_suite.masks.cellnet import CellEncoding, CellMaskNet, CellNetConfig, decided
+from pallet_suite.masks.learned import load_checkpoint, make_learned_mask, save_checkpoint
 from tests.conftest import HARD6, SOFT4
 
 
@@ -40,8 +40,32 @@ def test_shortcuts_are_fixed_in_predictions(paper, pile):
 
 def test_learnable_cells_exclude_shortcuts(paper, pile):
     inputs, fits = CellEncoding.for_scenario(paper).encode_batch([(pile, HARD6, 0)])
-    learn = CellEncoding.learnable(inputs, torch.from_numpy(fits))[0]
+    learn = CellMaskNet().learnable(inputs, torch.from_numpy(fits))[0]
     assert learn[0, 0] and not learn[12, 12] and not learn[24, 24]
+
+
+def test_an_arm_reach_network_learns_floor_cells_and_sees_positions(paper, pile):
+    inputs, fits = CellEncoding.for_scenario(paper).encode_batch([(pile, HARD6, 0)])
+    net = CellMaskNet(CellNetConfig(arm_reach=True))
+    learn = net.learnable(inputs, torch.from_numpy(fits))[0]
+    assert learn[0, 0] and learn[12, 12] and not learn[24, 24]  # the floor is learnt, off-pallet still not
+    with torch.no_grad():
+        net.body[-1].bias.fill_(-50.0)
+        assert (net(inputs)[0][fits[0]] < 0).all()  # nothing fixed feasible, not even the floor
+        # The same inputs give other logits at other positions: a network that sees where a cell lies.
+        flat = torch.ones_like(inputs)
+        net.body[-1].bias.zero_()
+        logits = net(flat)[0]
+    assert not torch.allclose(logits[2, 2], logits[20, 20])
+
+
+def test_arm_reach_survives_a_checkpoint_and_old_files_learn_no_reach(real, tmp_path):
+    mask = make_learned_mask(real, seed=0)
+    assert mask.model.config.arm_reach  # a new mask for a scenario with an arm learns reach
+    save_checkpoint(tmp_path, mask.model, mask.encoding)
+    model, _, _ = load_checkpoint(tmp_path, real)
+    assert model.config.arm_reach
+    assert CellNetConfig.from_dict({"in_channels": 19, "width": 32}).arm_reach is False
 
 
 def test_network_is_small_and_fast_enough(paper):
