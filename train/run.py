@@ -25,6 +25,7 @@ from stable_baselines3.common.logger import configure
 from tqdm import tqdm
 
 from pallet_suite.errors import CheckpointError, PalletError
+from pallet_suite.folder_lock import claim_folder, refuse_links
 from pallet_suite.scenario import Scenario, parse_scenario
 from pallet_suite.schema import check_keys, mapping
 from pallet_suite.train.agent import MASKINGS, POLICIES, AgentConfig, build_agent, normalize, restore_agent, save_agent
@@ -32,7 +33,6 @@ from pallet_suite.train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LAT
                                            check_run_folder, latest_checkpoint, read_csv, read_json, read_state,
                                            save_checkpoint, write_json)
 from pallet_suite.train.envs import EnvSpec, make_vec_env
-from pallet_suite.train.lock import RunLock
 from pallet_suite.train.online_mask import CellMaskVecEnv, MaskVecEnv, OnlineMask, OnlineMaskConfig
 from pallet_suite.train.warm_start import WarmStartConfig, warm_start
 
@@ -189,8 +189,15 @@ def logged_episodes(path: Path) -> list[dict]:
         raise PalletError(f"{path}: not an episode log of this version ({type(exc).__name__}: {exc})") from None
 
 
+RUN_FOLDER = ("*",)  # every entry of a run folder is the run's own (see train/checkpoint.py): none may be a link
+
+
 class TrainingRun:
-    """A run folder, live: build or resume with `open`, then `train`."""
+    """A run folder, live: build or resume with `open`, then `train`.
+
+    `open` claims the folder (pallet_suite.folder_lock): one trainer at a time, no symbolic links in
+    it, and a killed trainer's temporary files removed (`claim.note()` says which).
+    """
 
     def __init__(self, out: str | Path, config: RunConfig) -> None:
         self.out, self.config = Path(out), config
@@ -203,6 +210,7 @@ class TrainingRun:
     def open(cls, out: str | Path, config: RunConfig | None, resume: bool, steps: int | None = None) -> "TrainingRun":
         """A new run in an empty/new folder, or (resume) the run found there with an optional new step target."""
         out = Path(out)
+        refuse_links(out, RUN_FOLDER)  # before anything in it is read: a linked checkpoint or tb/ is not followed
         if resume:
             if not (out / CONFIG_FILE).is_file():
                 raise PalletError(f"nothing to resume in {out} (no {CONFIG_FILE})")
@@ -215,10 +223,14 @@ class TrainingRun:
         if config is None:
             raise PalletError("a new run needs its settings")
         out.mkdir(parents=True, exist_ok=True)
-        lock = RunLock(out).acquire()  # held until `train` ends: a second trainer here refuses
-        write_json(out / CONFIG_FILE, config.to_dict())
-        run = cls(out, config)
-        run.lock = lock
+        claim = claim_folder(out, "trained", RUN_FOLDER)  # held until `train` ends: a second trainer here refuses
+        try:
+            write_json(out / CONFIG_FILE, config.to_dict())
+            run = cls(out, config)
+        except BaseException:
+            claim.release()
+            raise
+        run.claim = claim
         return run
 
     # ---- building ----------------------------------------------------------------------------
@@ -301,7 +313,7 @@ class TrainingRun:
             if self.online is not None:
                 self.online.close()
             self.venv.close()
-            self.lock.release()
+            self.claim.release()
         return self.updates.rows[-1] if self.updates.rows else {}
 
 

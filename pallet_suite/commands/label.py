@@ -24,7 +24,8 @@ def label(source: str, out: str, workers: int, label_backend: str, ray_address: 
     """Label every state of IN (a shard file or folder) with full maps and append them to OUT.
 
     Shards land atomically; rerun the same command after an interruption and it labels only the
-    records OUT does not hold yet. With --label-backend ray and a cluster address, the --workers
+    records OUT does not hold yet (and removes the temporary files the interrupted run left). OUT
+    has one writer at a time: a second `pallet label` into it is refused naming the first one's pid. With --label-backend ray and a cluster address, the --workers
     labelling actors run wherever the cluster has free CPUs.
     """
     import dataclasses
@@ -47,7 +48,9 @@ def label(source: str, out: str, workers: int, label_backend: str, ray_address: 
     by_index = {r.index: r for r in records}
     farm = LabelFarm(scenario, workers, label_backend, LabelConfig(draws, rule), address=ray_address)  # checks it
     with reading(out, "label shard folder"):
-        writer = ShardWriter(out, scenario, shard_size)
+        writer = ShardWriter(out, scenario, shard_size)  # claims OUT: one labeller at a time, no links followed
+    if writer.claim.note():
+        click.echo(writer.claim.note(), err=True)
     with writer:
         todo = [r for r in records if r.index not in writer.done]
         skipped = len(records) - len(todo)

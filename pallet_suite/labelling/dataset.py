@@ -28,11 +28,13 @@ import numpy as np
 from pallet_suite.atomic import atomic_write
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
+from pallet_suite.folder_lock import claim_folder, refuse_links
 from pallet_suite.labelling.states import Query
 from pallet_suite.pallet import POSE_WIDTH, PalletState, PlacedBox
 from pallet_suite.scenario import Scenario, parse_scenario
 
 SHARD_GLOB = "shard-*.npz"
+LABEL_FOLDER = (SHARD_GLOB, ".tmp-*")  # what a label folder's writer owns: no symbolic link among them
 FORMAT_VERSION = 2  # 2: query cell, failure flag and labelled cells (version 1 files load as full maps)
 NO_CELL = -1
 MAX_SHARD_BYTES = 2 ** 30  # unpacked; a 64-record shard of the paper preset is about 100 kB
@@ -263,16 +265,29 @@ def shard_paths(source: str | Path) -> list[Path]:
     raise DatasetError(f"label data not found: {source}")
 
 
+def _read_shards(paths: Sequence[Path], scenario: Scenario | None) -> tuple[Scenario | None, list[Record]]:
+    """The records of `paths` in order; DatasetError if a record index is stored in two shards (which only
+    two writers labelling into one folder at once produce: each would resume from the same shards)."""
+    records: list[Record] = []
+    stored_in: dict[int, Path] = {}
+    for path in paths:
+        scenario, part = read_shard(path, scenario)
+        for record in part:
+            first = stored_in.setdefault(record.index, path)
+            if first != path:
+                raise DatasetError(f"{path.parent}: record {record.index} is stored twice ({first.name} and "
+                                   f"{path.name}): two writers labelled into this folder; label again into a "
+                                   f"new folder")
+        records.extend(part)
+    return scenario, records
+
+
 def read_records(source: str | Path, scenario: Scenario | None = None) -> tuple[Scenario, list[Record]]:
-    """All records of a shard file or a dataset folder (one scenario throughout)."""
+    """All records of a shard file or a dataset folder (one scenario throughout, each record once)."""
     paths = shard_paths(source)
     if not paths:
         raise DatasetError(f"{source}: no shards ({SHARD_GLOB}) in this folder")
-    records: list[Record] = []
-    for path in paths:
-        scenario, part = read_shard(path, scenario)
-        records.extend(part)
-    return scenario, records
+    return _read_shards(paths, scenario)
 
 
 def _shard_number(path: Path) -> int:
@@ -288,19 +303,36 @@ class ShardWriter:
 
     Shards are numbered after the ones already there, so a second run appends; `done` lists the
     source indices already stored, so an interrupted labelling run can resume where it stopped.
+    The folder is claimed first (pallet_suite.folder_lock): a second live writer is refused
+    (FolderLocked), a shard that is a symbolic link is refused (LinkedPath), and a killed writer's
+    temporary files are removed (`claim.note()` says which). The claim ends when the writer is
+    used as a context manager and leaves it, or with `close()`.
     """
 
     def __init__(self, folder: str | Path, scenario: Scenario, shard_size: int = 64) -> None:
         self.folder, self.scenario, self.shard_size = Path(folder), scenario, shard_size
         if self.folder.exists() and not self.folder.is_dir():
             raise DatasetError(f"output must be a folder, {self.folder} is a file")
-        self.folder.mkdir(parents=True, exist_ok=True)
+        refuse_links(self.folder, LABEL_FOLDER)  # the shards are read first, and never through a link
         existing = sorted(self.folder.glob(SHARD_GLOB))
+        self.done: set[int] = self._stored(existing)  # before the claim: a damaged folder is left as it was
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.claim = claim_folder(self.folder, "labelled", LABEL_FOLDER)
+        try:
+            if sorted(self.folder.glob(SHARD_GLOB)) != existing:  # a writer finished in between
+                existing = sorted(self.folder.glob(SHARD_GLOB))
+                self.done = self._stored(existing)
+        except BaseException:
+            self.claim.release()
+            raise
         self._next = 1 + max((_shard_number(p) for p in existing), default=-1)
-        self.done: set[int] = set()
-        for path in existing:
-            self.done.update(r.index for r in read_shard(path, scenario)[1])
         self._pending: list[Record] = []
+
+    def _stored(self, shards: Sequence[Path]) -> set[int]:
+        """The record indices `shards` hold (each once, shards named shard-NNNNN.npz)."""
+        for path in shards:
+            _shard_number(path)
+        return {r.index for r in _read_shards(shards, self.scenario)[1]}
 
     def append(self, record: Record) -> None:
         if record.index in self.done:
@@ -323,11 +355,18 @@ class ShardWriter:
         self._next += 1
         self._pending = []
 
+    def close(self) -> None:
+        """Write what is pending, then release the folder."""
+        try:
+            self.flush()
+        finally:
+            self.claim.release()
+
     def __enter__(self) -> "ShardWriter":
         return self
 
     def __exit__(self, *exc) -> None:
-        self.flush()
+        self.close()
 
 
 def iter_labels(source: str | Path) -> Iterator[tuple[Record, np.ndarray]]:

@@ -89,6 +89,35 @@ def run_config_with(folder: Path, **changes) -> list[str]:
     return ["train", "--out", str(run), "--resume", "--steps", "16"]
 
 
+def linked_run(folder: Path, name: str) -> list[str]:
+    """`pallet train --resume` of a quick run whose entry `name` is a symbolic link to folder/outside/
+    (for tb/) or to a file in it: the writer must refuse it, not follow it out of the run."""
+    run = Path(resumable_run(folder))
+    outside = folder / "outside"
+    write(outside, "keep.csv", "timesteps\n")
+    (run / name).symlink_to(outside if name == "tb" else outside / "keep.csv")
+    return ["train", "--out", str(run), "--resume", "--steps", "8"]
+
+
+def label_folder(folder: Path, shards: int = 0, link: str | None = None) -> list[str]:
+    """`pallet label` of two quick states into folder/out, which already holds `shards` copies of those
+    states (as shard-00000.npz, ...) and, with `link`, an entry of that name linked to the states file."""
+    from pallet_suite.labelling.dataset import Record, write_shard
+    from pallet_suite.labelling.states import mid_episode_queries
+    from pallet_suite.scenario import load_scenario
+
+    quick = load_scenario(preset="quick")
+    states = write_shard(folder / "states.npz", quick, [Record(i, q) for i, q in
+                                                         enumerate(mid_episode_queries(quick, 2, seed=1))])
+    out = folder / "out"
+    out.mkdir()
+    for number in range(shards):
+        shutil.copy(states, out / f"shard-{number:05d}.npz")
+    if link is not None:
+        (out / link).symlink_to(states)
+    return ["label", str(states), str(out)]
+
+
 def truncated_mask(folder: Path) -> str:
     """A quick mask checkpoint whose mask.pt is cut after 500 bytes."""
     checkpoint = Path(mask_checkpoint(folder))
@@ -201,6 +230,13 @@ ROWS = [
     Row("damaged", "resume: state.json binary", lambda d: run_with(d, {"state.json": b"\x00\x01\x02"})),
     Row("damaged", "resume: episodes.csv binary", lambda d: run_with(d, {"episodes.csv": b"\xff\xfe\x00\x01"})),
     Row("damaged", "resume: updates.csv binary", lambda d: run_with(d, {"updates.csv": b"timesteps\n\xff\xfe\n"})),
+    # ---- damaged folder: a link out of a run or label folder is refused, not followed; one writer -----------
+    Row("damaged", "resume: .lock a link out of the run", lambda d: linked_run(d, ".lock")),
+    Row("damaged", "resume: tb/ a link out of the run", lambda d: linked_run(d, "tb")),
+    Row("damaged", "resume: episodes.csv a link out of the run", lambda d: linked_run(d, "episodes.csv")),
+    Row("damaged", "label: a shard of OUT a link", lambda d: label_folder(d, link="shard-00000.npz")),
+    Row("damaged", "label: .lock of OUT a link", lambda d: label_folder(d, link=".lock")),
+    Row("damaged", "label: OUT holds every record twice (two writers)", lambda d: label_folder(d, shards=2)),
     # ---- unreachable address: a bounded wait, one line, no output folder --------------------------------
     Row("unreachable", "ray address bogus", lambda d: ["label", label_shard(d, "none"), str(d / "out"),
                                                        "--label-backend", "ray", "--ray-address", "bogus"], ("out",)),

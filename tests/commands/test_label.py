@@ -41,3 +41,40 @@ def test_bad_input_exits_2(tmp_path):
     result = CliRunner().invoke(main, ["label", str(tmp_path / "junk.npz"), str(tmp_path / "o")])
     assert result.exit_code == 2 and "not a readable label shard" in result.output
     assert CliRunner().invoke(main, ["label", str(tmp_path / "none"), str(tmp_path / "o")]).exit_code == 2
+
+
+def test_one_labeller_per_folder_and_a_killed_ones_leftovers_are_cleaned(tmp_path, quick):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    source = tmp_path / "states.npz"
+    write_shard(source, quick, [Record(i, q) for i, q in enumerate(mid_episode_queries(quick, 3, seed=8))])
+    out = tmp_path / "labels"
+    first = subprocess.Popen([sys.executable, "-m", "pallet_suite.cli", "label", str(source), str(out),
+                              "--draws", "500", "--shard-size", "1"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / ".lock").is_file() or (out / ".lock").read_text().strip() != str(first.pid):
+            assert first.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        second = CliRunner().invoke(main, ["label", str(source), str(out)])
+        assert first.poll() is None, "the first labeller ended before the second one started"
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    lines = second.stderr.strip().splitlines()
+    assert second.exit_code == 2 and len(lines) == 1, second.stderr
+    assert f"{out} is being labelled by another process (pid {first.pid})" in lines[0]
+    assert not list(out.glob("shard-*.npz"))  # the refused labeller wrote nothing
+
+    left = out / f".tmp-{first.pid}-half.npz"  # what a kill in the middle of a shard write leaves
+    left.write_bytes(b"half a shard")
+    third = CliRunner().invoke(main, ["label", str(source), str(out)])
+    assert third.exit_code == 0, third.output
+    assert f"removed 1 temporary file(s) in {out} left by a killed writer: {left.name}" in third.stderr
+    assert not left.exists() and sorted(r.index for r in read_records(out)[1]) == [0, 1, 2]
+    assert (out / ".lock").read_text().strip() == str(os.getpid())  # the dead holder's lock was taken over

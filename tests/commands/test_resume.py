@@ -11,7 +11,7 @@ from pallet_suite.scenario import load_scenario
 from pallet_suite.train.agent import AgentConfig
 from pallet_suite.train.commands.resume import refuse_changed_settings
 from pallet_suite.train.commands.train import train
-from pallet_suite.train.lock import RunLock, RunLocked
+from pallet_suite.folder_lock import FolderLock, FolderLocked
 from pallet_suite.train.online_mask import OnlineMaskConfig
 from pallet_suite.train.run import RunConfig
 
@@ -80,9 +80,9 @@ def test_another_changed_flag_is_still_refused_and_nothing_is_applied(tmp_path):
 
 
 def test_a_run_still_training_is_not_touched(tmp_path):
-    lock = RunLock(run_folder(tmp_path)).acquire()
+    lock = FolderLock(run_folder(tmp_path), "trained").acquire()
     try:
-        with pytest.raises(RunLocked):
+        with pytest.raises(FolderLocked):
             resume(tmp_path, "--ray-address", NEW)
     finally:
         lock.release()

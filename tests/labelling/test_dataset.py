@@ -103,3 +103,12 @@ def test_files_from_before_sparse_labels_load_as_full_maps(tmp_path, quick, quic
     _, records = read_shard(tmp_path / "old.npz", quick)
     assert [r.index for r in records] == [r.index for r in quick_records]
     assert all(r.full and r.query.cell is None and not r.query.failed for r in records)
+
+
+def test_a_record_stored_in_two_shards_is_refused(tmp_path, quick, quick_records):
+    write_shard(tmp_path / "ds" / "shard-00000.npz", quick, quick_records[:2])
+    write_shard(tmp_path / "ds" / "shard-00001.npz", quick, quick_records[1:3])  # a second writer's shard
+    with pytest.raises(DatasetError, match=r"record 11 is stored twice \(shard-00000.npz and shard-00001.npz\)"):
+        read_records(tmp_path / "ds")
+    with pytest.raises(DatasetError, match="stored twice"):
+        ShardWriter(tmp_path / "ds", quick)

@@ -79,13 +79,13 @@ def apply_ray_address(ctx: click.Context, out: str | Path, config: RunConfig) ->
     """Resume a Ray-labelled run on the cluster that --ray-address (or RAY_ADDRESS) names, and say so.
 
     The new address is written to the run's config.json, which the resumed run reads, under the
-    run's lock, so a run still training is neither touched nor joined (RunLocked). A run that does
+    run's lock, so a run still training is neither touched nor joined (FolderLocked). A run that does
     not label on Ray refuses the option (it would change nothing) and ignores an ambient RAY_ADDRESS.
     """
     from dataclasses import replace
 
     from pallet_suite.train.checkpoint import CONFIG_FILE, write_json
-    from pallet_suite.train.lock import RunLock
+    from pallet_suite.folder_lock import FolderLock
 
     address, source = ctx.params.get("ray_address"), ctx.get_parameter_source("ray_address")
     if address is None or source not in GIVEN:
@@ -99,7 +99,7 @@ def apply_ray_address(ctx: click.Context, out: str | Path, config: RunConfig) ->
     if address == before:
         click.echo(f"using Ray at {address} for the labels", err=True)
         return
-    lock = RunLock(out).acquire()
+    lock = FolderLock(out, "trained").acquire()
     try:
         write_json(Path(out) / CONFIG_FILE, replace(config, online=replace(config.online, ray_address=address)).to_dict())
     finally:

@@ -85,6 +85,8 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
 
         refuse_changed_settings(click.get_current_context(), out, scenario.to_dict())
     run = TrainingRun.open(out, config, resume, steps)
+    if run.claim.note():
+        click.echo(run.claim.note(), err=True)
     last = run.train(progress=not as_json)
     if as_json:
         click.echo(json.dumps(last, indent=2, default=float))
