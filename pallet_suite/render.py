@@ -53,6 +53,11 @@ def _size_text(box: Box) -> str:
     return "x".join(f"{s:g}" for s in box.size)
 
 
+def box_text(box: Box, unit: str) -> str:
+    """A box type in words, e.g. "6x6x4 inch, 500 kg/m³, rigidity 0.5"."""
+    return f"{_size_text(box)} {unit}, {box.density:g} kg/m³, rigidity {box.rigidity:g}"
+
+
 def legend_entries(scenario: Scenario) -> list[tuple[tuple, str]]:
     """(colour, text) per distinct (density, rigidity) of the scenario's box types, sizes listed."""
     groups: dict[tuple[float, float], list[Box]] = {}
@@ -108,8 +113,7 @@ class Ending:
     def text(self, scenario: Scenario, rest_drop: float | None = None) -> str:
         """E.g. "sink 0.70 in > 0.5 in" for a collapse, "infeasible" otherwise, "held" if stable;
         `rest_drop` (scenario units): how much lower than placed the box came to rest."""
-        box = self.placed.box
-        name = f"{_size_text(box)} {scenario.unit}, {box.density:g} kg/m³, rigidity {box.rigidity:g}"
+        name = box_text(self.placed.box, scenario.unit)
         if self.reason is None:
             return f"{name}: held"
         if not self.collapsed:
@@ -294,7 +298,7 @@ def render_pallet(state: PalletState, path: str | Path, highlight: int | None = 
         if ending.collapsed:
             state, rest_drop = collapsed_state(state, ending.placed)
         else:
-            state = _with_box(state, ending.placed)
+            state = with_box(state, ending.placed)
         highlight = len(state.placed) - 1
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -334,7 +338,8 @@ def render_pallet(state: PalletState, path: str | Path, highlight: int | None = 
     return path
 
 
-def _with_box(state: PalletState, placed: PlacedBox) -> PalletState:
+def with_box(state: PalletState, placed: PlacedBox) -> PalletState:
+    """A copy of `state` with `placed` added at its cell (a box that ended an episode, drawn where it went)."""
     after = state.copy()
     after.add(placed)
     return after

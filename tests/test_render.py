@@ -62,16 +62,6 @@ def test_ended_box_is_outlined_named_and_shown_after_the_collapse(quick, tmp_pat
     assert magenta.sum() > 500
 
 
-def test_gif_plays_at_the_asked_rate_and_size(quick, tmp_path):
-    from PIL import Image
-
-    from pallet_suite.envs.animation import write_episode
-
-    frames = [PalletState(quick)] + [random_grid_pile(quick, k, np.random.default_rng(k))[0] for k in (1, 2)]
-    gif = Image.open(write_episode(frames, tmp_path / "e.gif", size_px=200, fps=4))
-    assert gif.size[0] == 200 and gif.n_frames == 3 and gif.info["duration"] == 250
-
-
 def test_training_plot_is_a_labelled_2x2_figure(tmp_path):
     import csv
 

@@ -50,7 +50,7 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
         from pallet_suite.planners.rollout import run_episode
 
         episode = run_episode(scenario, planner, seed, mask=mask_name, record=True, **(env_kwargs or {}))
-        write_episode(episode.frames, render)
+        write_episode(episode, render)
     if as_json:
         click.echo(json.dumps({**summary, **common}, indent=2))
         return
