@@ -11,6 +11,7 @@ workspace and solved with IK on the arm model; the list of joint targets then go
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -27,6 +28,7 @@ ORIENTATION_YAW = {0: 0.0, 1: math.pi / 2}
 PATH_SAMPLES = 24    # points on the tool's way from pick to place where the pile below is looked up
 STRAIGHT_STEP = 0.05  # m between the IK-solved points of a vertical move (a joint move bows sideways)
 STRAIGHT = ("pick", "lift", "place", "retreat")  # waypoints reached by a vertical move
+SOLUTIONS_KEPT = 1024  # IK solutions remembered: the pick side of every placement of one box repeats
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,7 @@ class MotionPlanner:
         self.ik = InverseKinematics(self.arm, calibration.joint_limits)
         self.home = calibration.home.copy()
         self.home_pose = ToolPose(*self._pose_of(self.home))
+        self._solutions: OrderedDict[tuple, np.ndarray] = OrderedDict()
 
     def _pose_of(self, q: np.ndarray) -> tuple[np.ndarray, float]:
         position, rotation = self.arm.tool_pose(q)
@@ -85,12 +88,25 @@ class MotionPlanner:
                               f"workspace {low.tolist()}..{high.tolist()}")
 
     def solve(self, pose: ToolPose, name: str, seed: np.ndarray) -> np.ndarray:
-        """Joint target for a tool pose: workspace check, then IK seeded from the last target and home."""
+        """Joint target for a tool pose: workspace check, then IK seeded from the last target and home.
+
+        The solver is deterministic, so a pose already solved from the same seed (the pick side of
+        every candidate cell of one box, when a labeller or planner checks many) is answered from memory
+        with the identical joint target."""
         self.check_workspace(pose, name)
+        key = (np.asarray(pose.position, dtype=float).tobytes(), float(pose.yaw), np.asarray(seed, dtype=float).tobytes())
+        known = self._solutions.get(key)
+        if known is not None:
+            self._solutions.move_to_end(key)
+            return known.copy()
         try:
-            return self.ik.solve(pose.position, tool_down_rotation(pose.yaw), [seed, self.home]).q
+            q = self.ik.solve(pose.position, tool_down_rotation(pose.yaw), [seed, self.home]).q
         except MotionError as exc:
             raise MotionError(f"waypoint '{name}': {exc}") from None
+        self._solutions[key] = q.copy()
+        if len(self._solutions) > SOLUTIONS_KEPT:
+            self._solutions.popitem(last=False)
+        return q
 
     def transit_height(self, pick: ToolPose, place: ToolPose, pile: Sequence[PlacedBox], box_height: float,
                        box_radius: float) -> float:
