@@ -29,6 +29,10 @@ PALLET_SLAB, GROUND = "0.62 0.6 0.56 1", "0.85 0.86 0.88 1"   # neutral greys: n
 PALLET_SLAB_RGBA = tuple(float(v) for v in PALLET_SLAB.split())
 AZIMUTH = -58.0                          # matplotlib view: from the +x, -y corner
 LOOK = '<headlight ambient="0.45 0.45 0.45" diffuse="0.55 0.55 0.55" specular="0.05 0.05 0.05"/>'
+BOX_INSET_M = 0.0005                     # each drawn box this much smaller on every face: no shared faces
+BOX_EDGE, HIGHLIGHT_EDGE = 0.0016, 0.004  # edge capsule radius / the pallet's longer side (at least 2 insets,
+                                          # so an edge covers the slit between two stacked boxes)
+BOX_EDGE_RGBA = "0.12 0.12 0.12 0.85"
 SKY = '<asset><texture type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.8 0.84 0.9" width="64" height="64"/></asset>'
 
 
@@ -173,7 +177,7 @@ def draw_pallet(ax, state: PalletState, highlight: int | None = None, title: str
         placed = state.placed[i]
         x, y, z = (c * res for c in placed.cell)
         dx, dy, dz = (e * res for e in placed.extent)
-        edge, lw = ((0.0, 0.0, 0.0, 1.0), 1.6) if i == highlight else ((0.2, 0.2, 0.2, 0.6), 0.4)
+        edge, lw = ((0.0, 0.0, 0.0, 1.0), 1.6) if i == highlight else ((0.1, 0.1, 0.1, 0.85), 0.6)
         ax.bar3d(x, y, z, dx, dy, dz, color=fills[i], shade=True, edgecolor=edge, linewidth=lw)
     ax.set_xlim(0, length)
     ax.set_ylim(0, width)
@@ -191,21 +195,26 @@ def draw_pallet(ax, state: PalletState, highlight: int | None = None, title: str
     ax.set_title(caption(state, title), fontsize=fontsize)
 
 
-def _outline_xml(state: PalletState, index: int, radius: float) -> str:
-    """Twelve thin dark capsules along the edges of box `index` at its pose (visual only)."""
+def _box_xml(state: PalletState, index: int, rgba: tuple, inset: float, edge: float, edge_rgba: str) -> str:
+    """Box `index` at its pose for the picture only (no physics): `inset` (m) smaller on every face, so
+    no two boxes share a face to z-fight over, with its twelve edges drawn as capsules of radius `edge`,
+    so stacked boxes of one colour stay apart."""
     from pallet_suite.physics.world import placed_physics
 
     phys = placed_physics(state, index)
     pose = state.poses[index]
-    hx, hy = phys.half_size[:2]
-    hz = phys.half_size[2] + pose[7] / 2
-    corners = np.array([[sx * hx, sy * hy, hz + sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    hx, hy = (h - inset for h in phys.half_size[:2])
+    hz = phys.half_size[2] + pose[7] / 2 - inset
+    corners = np.array([[sx * hx, sy * hy, inset + hz + sz * hz] for sx in (-1, 1) for sy in (-1, 1)
+                        for sz in (-1, 1)])
     edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
-    rgba = "0.05 0.05 0.05 1"
     geoms = "".join(f'<geom type="capsule" fromto="{" ".join(f"{v:.5f}" for v in (*corners[a], *corners[b]))}" '
-                    f'size="{radius:.5f}" rgba="{rgba}" contype="0" conaffinity="0"/>' for a, b in edges)
+                    f'size="{edge:.5f}" rgba="{edge_rgba}" contype="0" conaffinity="0"/>' for a, b in edges)
+    fill = " ".join(f"{c:.4f}" for c in rgba)
     quat = " ".join(f"{q:.6f}" for q in pose[3:7])
-    return f'<body pos="{" ".join(f"{p:.5f}" for p in pose[:3])}" quat="{quat}">{geoms}</body>'
+    return (f'<body pos="{" ".join(f"{p:.5f}" for p in pose[:3])}" quat="{quat}">'
+            f'<geom type="box" size="{hx:.5f} {hy:.5f} {hz:.5f}" pos="0 0 {inset + hz:.5f}" rgba="{fill}" '
+            f'contype="0" conaffinity="0"/>{geoms}</body>')
 
 
 def _camera(scenario: Scenario):
@@ -239,20 +248,20 @@ def render_mujoco(state: PalletState, width: int = WIDTH, height: int = HEIGHT,
     """RGB image of the pile at its settled poses, rendered offscreen by MuJoCo (EGL); `highlight` outlined."""
     import mujoco
 
-    from pallet_suite.physics.scene import PALLET_RGBA, box_body_xml, scene_xml
-    from pallet_suite.physics.world import placed_physics, release_pose
+    from pallet_suite.physics.scene import PALLET_RGBA, scene_xml
+    from pallet_suite.physics.world import release_pose
 
     scenario = state.scenario
     metres = scenario.metres_per_unit
+    size = (scenario.pallet_size[0] * metres, scenario.pallet_size[1] * metres)
     bodies = []
     for i, colour in enumerate(colours(state, highlight)):
-        pose = state.poses[i] if np.any(state.poses[i, 3:7]) else release_pose(state, state.placed[i])
-        state.poses[i] = pose
-        bodies.append(box_body_xml(f"b{i}", placed_physics(state, i), pose[:3], pose[3:7], free=False,
-                                   crush=pose[7], rgba=colour))
-    size = (scenario.pallet_size[0] * metres, scenario.pallet_size[1] * metres)
-    if highlight is not None:
-        bodies.append(_outline_xml(state, highlight, radius=0.004 * max(size)))
+        if not np.any(state.poses[i, 3:7]):
+            state.poses[i] = release_pose(state, state.placed[i])
+        ended = i == highlight
+        bodies.append(_box_xml(state, i, colour, inset=BOX_INSET_M,
+                               edge=max((HIGHLIGHT_EDGE if ended else BOX_EDGE) * max(size), 2 * BOX_INSET_M),
+                               edge_rgba="0.05 0.05 0.05 1" if ended else BOX_EDGE_RGBA))
     slab = (f'<geom type="box" size="{size[0] / 2} {size[1] / 2} 0.04" pos="{size[0] / 2} {size[1] / 2} -0.0401" '
             f'rgba="{PALLET_SLAB}" contype="0" conaffinity="0"/>'
             f'<geom type="plane" size="{4 * size[0]} {4 * size[1]} 0.01" pos="{size[0] / 2} {size[1] / 2} -0.08" '
@@ -260,6 +269,8 @@ def render_mujoco(state: PalletState, width: int = WIDTH, height: int = HEIGHT,
     # The physics floor is the pallet's top face; hide it so the pallet slab and the ground show.
     xml = scene_xml(bodies, size, extra_static=slab).replace(f'rgba="{PALLET_RGBA}"', 'rgba="0 0 0 0"')
     xml = xml.replace("<visual>", f"<visual>{LOOK}", 1).replace("<worldbody>", f"{SKY}<worldbody>", 1)
+    # The scene's sun casts shadows that speckle every lit top (shadow acne); the edges give the depth.
+    xml = xml.replace('directional="true"/>', 'directional="true" castshadow="false"/>')
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

@@ -78,3 +78,20 @@ def test_training_plot_is_a_labelled_2x2_figure(tmp_path):
                           "unstable_rate": 0.9, "success_rate": 0.0} for t in (128, 256))
     image = iio.imread(plot_runs([run], tmp_path / "plot.png"))
     assert image.shape[:2] == (750, 1000) and len(PANELS) == 4 and all(ylabel for _, ylabel, _ in PANELS)
+
+
+def test_stacked_boxes_of_one_type_keep_a_visible_seam(quick):
+    from pallet_suite.boxes import Box
+    from pallet_suite.render import _camera, project, render_mujoco
+
+    state = PalletState(quick)
+    box = Box((6, 6, 4), 500, 0.5)
+    for _ in range(2):
+        state.add(state.candidate(box, 0, 0, 0))
+    image = render_mujoco(state, width=400, height=300).astype(int)
+    metres = quick.metres_per_unit
+    # The camera looks from the +x, +y side: the seam between the two boxes on their x = 6 in face.
+    u, v = project(_camera(quick), (6 * metres, 3 * metres, 4 * metres), 400, 300)
+    seam = image[int(v) - 3:int(v) + 4, int(u) - 2:int(u) + 3].sum(axis=2).min()
+    face = image[int(v) + 12:int(v) + 18, int(u) - 2:int(u) + 3].sum(axis=2).min()  # the lower box's face
+    assert seam < 0.5 * face
