@@ -55,13 +55,12 @@ def simulate(plan: str, as_json: bool, execution_noise: bool | None, noise_seed:
     if render:
         from pallet_suite.render import render_pallet
 
-        state = report.state
+        ended = None  # the collapsing placement, drawn outlined with its verdict against the threshold
         if report.first_unstable is not None:
-            state = state.copy()
-            state.add(state.candidate(steps[report.first_unstable].box, steps[report.first_unstable].orientation,
-                                      *steps[report.first_unstable].cell))
+            step = steps[report.first_unstable]
+            ended = (report.state.candidate(step.box, step.orientation, *step.cell), report.steps[-1])
         verdict = "stable" if report.stable else f"collapses at placement {report.first_unstable}"
-        render_pallet(state, render, highlight=report.first_unstable,
+        render_pallet(report.state, render, ended=ended,
                       title=f"{scenario.name}: {len(report.steps)} placements, {verdict}")
     if as_json:
         click.echo(json.dumps(report.as_dict(), indent=2))

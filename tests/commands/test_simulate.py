@@ -39,6 +39,21 @@ def test_hard_on_soft_reports_the_first_unstable_step():
     assert report["steps"][1]["sink"] > 0.5
 
 
+def test_render_of_a_collapse_names_the_verdict_in_a_box_on_the_picture(tmp_path):
+    import imageio.v3 as iio
+    import numpy as np
+
+    from pallet_suite.render import ENDED_RGBA
+
+    picture = tmp_path / "collapse.png"
+    code, out, _ = run("simulate", "assets/plans/hard_on_soft.json", "--noise-seed", "3", "--render", str(picture))
+    assert code == 1, out
+    image = iio.imread(picture)[:, :, :3].astype(int)
+    magenta = np.abs(image - np.array(ENDED_RGBA[:3]) * 255).sum(axis=2) < 60
+    # The verdict's text box (its border in the ended colour) sits at the picture's left edge, away from the pile.
+    assert magenta[:, :40].sum() > 50
+
+
 @pytest.mark.parametrize("content, message", [
     ("{not json", "not valid JSON"),
     ({"preset": "mars", "placements": []}, "unknown preset 'mars'"),
