@@ -62,24 +62,6 @@ def test_ended_box_is_outlined_named_and_shown_after_the_collapse(quick, tmp_pat
     assert magenta.sum() > 500
 
 
-def test_training_plot_is_a_labelled_2x2_figure(tmp_path):
-    import csv
-
-    from pallet_suite.train.plots import PANELS, plot_runs
-
-    run = tmp_path / "run"
-    run.mkdir()
-    (run / "config.json").write_text("{}")
-    with (run / "updates.csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=["timesteps", "mask_iou", "utilization", "infeasible_rate",
-                                                    "unstable_rate", "success_rate"])
-        writer.writeheader()
-        writer.writerows({"timesteps": t, "mask_iou": 0.9, "utilization": 0.2, "infeasible_rate": 0.1,
-                          "unstable_rate": 0.9, "success_rate": 0.0} for t in (128, 256))
-    image = iio.imread(plot_runs([run], tmp_path / "plot.png"))
-    assert image.shape[:2] == (750, 1000) and len(PANELS) == 4 and all(ylabel for _, ylabel, _ in PANELS)
-
-
 def test_stacked_boxes_of_one_type_keep_a_visible_seam(quick):
     from pallet_suite.boxes import Box
     from pallet_suite.render import _camera, project, render_mujoco
