@@ -127,16 +127,20 @@ def encoding_for(scenario: Scenario, net: str = "cells") -> MaskEncoding:
     return CellEncoding.for_scenario(scenario) if net == "cells" else Encoding.for_scenario(scenario)
 
 
-def new_model(encoding: MaskEncoding, widths: tuple[int, ...] | None = None, seed: int = 0) -> MaskNet:
+def new_model(encoding: MaskEncoding, widths: tuple[int, ...] | None = None, seed: int = 0,
+              arm_reach: bool | None = None) -> MaskNet:
     """A randomly initialised network for this encoding (seeded, without touching torch's global generator).
 
     `widths`: the U-Net's channels per level, or (width,) of the per-cell network, which learns the
-    arm's reach when the scenario names an arm."""
+    arm's reach when `arm_reach` says so (by default, when the scenario names an arm)."""
     with torch.random.fork_rng():
         torch.manual_seed(seed)
         if isinstance(encoding, CellEncoding):
             width = CellNetConfig.width if widths is None else int(widths[0])
-            return CellMaskNet(CellNetConfig(width=width, arm_reach=encoding.scenario.arm is not None))
+            learns_reach = encoding.scenario.arm is not None if arm_reach is None else arm_reach
+            return CellMaskNet(CellNetConfig(width=width, arm_reach=learns_reach))
+        if arm_reach:
+            raise CheckpointError("only the per-cell mask network (cells) can learn an arm's reach")
         config = UNetConfig(CHANNELS, encoding.grid[2]) if widths is None else UNetConfig(
             CHANNELS, encoding.grid[2], tuple(widths))
         return MaskUNet(config)
@@ -213,7 +217,8 @@ def check_meta(meta: dict) -> None:
 
 
 def load_checkpoint(path: str | Path, scenario: Scenario | None = None) -> tuple[MaskNet, MaskEncoding, dict]:
-    """(model, encoding, config) from a checkpoint; CheckpointError if missing, unreadable or for another grid."""
+    """(model, encoding, config) from a checkpoint; CheckpointError if missing, unreadable or for another grid
+    (the per-cell network takes any grid within its own)."""
     weights, config = _files(path)
     if not weights.is_file() or not config.is_file():
         raise CheckpointError(f"mask checkpoint not found: {path} (needs {WEIGHTS_FILE} and {CONFIG_FILE})")
@@ -240,6 +245,10 @@ def load_checkpoint(path: str | Path, scenario: Scenario | None = None) -> tuple
         raise CheckpointError(f"{config}: not a mask checkpoint config ({exc})") from None
     if network.in_channels != expected:
         raise CheckpointError(f"{config}: network takes {network.in_channels} channels, this code encodes {expected}")
+    if (scenario is not None and kind == KIND and encoding.grid != scenario.grid_shape
+            and all(s <= g for s, g in zip(scenario.grid_shape, encoding.grid))):
+        # the per-cell network is fully convolutional: it serves any grid within the one it was trained on
+        encoding = CellEncoding(scenario.grid_shape, encoding.scenario)
     if scenario is not None and encoding.grid != scenario.grid_shape:
         raise CheckpointError(f"{path}: trained for a {'x'.join(map(str, encoding.grid))} grid, the scenario "
                               f"'{scenario.name}' has {'x'.join(map(str, scenario.grid_shape))}")

@@ -1,4 +1,5 @@
 """Mask training: loss, metrics, a learnable case where validation IoU must rise, checkpoints."""
+import json
 import numpy as np
 import pytest
 import torch
@@ -95,6 +96,16 @@ def test_mask_train_command_writes_the_run_folder(quick, tmp_path):
     assert cells.exit_code == 0, cells.output
     assert make_learned_mask(quick, checkpoint=tmp_path / "cells").model.config.width == 8
     assert "physics_fpr" in cells.output
+    reach = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(tmp_path / "reach"),
+                                      "--epochs", "1", "--batch-size", "4", "--widths", "8", "--threads", "1",
+                                      "--arm-reach", "--json"])
+    assert reach.exit_code == 0, reach.output
+    assert json.loads(next(line for line in reach.output.splitlines() if line.startswith("{")))["arm_reach"] is True
+    assert make_learned_mask(quick, checkpoint=tmp_path / "reach").model.config.arm_reach
+    assert not make_learned_mask(quick, checkpoint=tmp_path / "cells").model.config.arm_reach  # quick names no arm
+    unet = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(tmp_path / "u"),
+                                     "--mask-net", "unet3d", "--arm-reach"])
+    assert unet.exit_code == 2 and "reach" in unet.output
     bad = CliRunner().invoke(main, ["mask-train", str(tmp_path / "shards"), "--out", str(out), "--widths", "a"])
     assert bad.exit_code == 2 and "widths" in bad.output
 

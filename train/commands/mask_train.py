@@ -29,12 +29,15 @@ from pallet_suite.commands.options import FiniteRange
 @click.option("--mask-net", "net", default="cells", show_default=True, type=click.Choice(["cells", "unet3d"]),
               help="cells: per-cell 2D CNN over support channels; unet3d: the paper's 3D U-Net.")
 @click.option("--widths", default=None, help="Channels: U-Net per level (default 6,12,24) or the per-cell width (32).")
+@click.option("--arm-reach/--no-arm-reach", "arm_reach", default=None,
+              help="Per-cell network: learn the scenario's arm reach from labels that judge it (positions in, floor "
+                   "cells learnt). Default: when the scenario names an arm.")
 @click.option("--threads", default=2, show_default=True, type=click.IntRange(1), help="Torch threads.")
 @click.option("--seed", default=0, show_default=True, type=int)
 @click.option("--json", "as_json", is_flag=True, help="Print the best epoch's metrics as JSON.")
 def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dice_weight: float, patience: int,
-               capacity: int, limit: int | None, net: str, widths: str | None, threads: int, seed: int,
-               as_json: bool) -> None:
+               capacity: int, limit: int | None, net: str, widths: str | None, arm_reach: bool | None, threads: int,
+               seed: int, as_json: bool) -> None:
     """Train the learned action mask on labelled DATA and write the run folder OUT."""
     import torch
 
@@ -64,7 +67,7 @@ def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dic
     click.echo(f"{len(dataset)} labelled records ({len(dataset.split('train'))} train, "
                f"{len(dataset.split('val'))} validation), scenario '{scenario.name}'", err=True)
     encoding = encoding_for(scenario, net)
-    model = new_model(encoding, width_list, seed=seed)
+    model = new_model(encoding, width_list, seed=seed, arm_reach=arm_reach)
     run = Path(out)
     config = TrainConfig(batch_size=batch_size, lr=lr, dice_weight=dice_weight, patience=patience, seed=seed)
     result = train_mask(model, dataset, epochs, config, encoding, checkpoint=run)
@@ -75,11 +78,12 @@ def mask_train(data: str, out: str, epochs: int, batch_size: int, lr: float, dic
     plot_comparison(LearnedMask(model, encoding), val[:: max(1, len(val) // 4)][:4], run / "compare.png")
     (run / "train.json").write_text(json.dumps({"data": str(data), "records": len(dataset),
                                                 "config": asdict(config), "net": net, "widths": list(width_list),
+                                                "arm_reach": getattr(model.config, "arm_reach", False),
                                                 **result.as_dict()}, indent=2))
     best = result.best
     if as_json:
         click.echo(json.dumps({"checkpoint": str(run), "records": len(dataset), "epochs": len(result.history),
-                               "net": net, "iou": best.iou, "precision": best.precision, "recall": best.recall,
+                               "net": net, "arm_reach": getattr(model.config, "arm_reach", False), "iou": best.iou, "precision": best.precision, "recall": best.recall,
                                "physics_fpr": best.physics_fpr, "physics_fnr": best.physics_fnr,
                                "best_epoch": best.epoch}))
     else:
