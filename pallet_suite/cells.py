@@ -10,14 +10,18 @@ indexed by the box's minimum corner like the action and the label. Channels:
                   what lies below: a box whose centre of mass is past its support tips;
   top rigidity    mean and minimum rigidity of the box tops the footprint rests on, and the
                   smallest rigidity in any column under the footprint (a soft box deep in the
-                  stack crushes too), over the catalog's largest;
+                  stack crushes too), over the reference catalog's largest;
   top density     mean density of those tops;
-  the box         strength (density x rigidity over the catalog's largest), density, rigidity,
-                  mass over the heaviest box, and its extent over (L, W, H);
+  the box         strength (density x rigidity over the reference catalog's largest), density,
+                  rigidity, mass over the reference's heaviest box, and its extent over (L, W, H);
   the episode     share of the catalog's hard boxes still to come and the pallet's utilisation.
 
 The last two (`CONTEXT_CHANNELS`), `headroom` and `corner` depend on the episode or on
 where the pallet's corner is, not on physics: the mask network leaves them out (`MASK_CHANNELS`).
+
+Box properties are read against the `BoxScales` of a reference catalog, the one the encoder is made
+for: a trained network keeps the catalog it was trained on as its reference, so the boxes of any other
+catalog are read on the scale it learnt (values above 1 where a box is stronger or heavier than any it saw).
 """
 from __future__ import annotations
 
@@ -28,7 +32,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from pallet_suite.boxes import Box
 from pallet_suite.pallet import PalletState
-from pallet_suite.planners.features import (TERMS, Footprint, StepContext, box_strength, cell_terms, top_values,
+from pallet_suite.planners.features import (TERMS, BoxScales, Footprint, StepContext, cell_terms, top_values,
                                             window_min)
 from pallet_suite.scenario import Scenario
 
@@ -53,22 +57,21 @@ class EncodingContext:
 
 @dataclass(frozen=True)
 class OptionEncoder:
-    """Turns (pallet, box, orientation) into the option's channels and its fit map, for one scenario."""
+    """Turns (pallet, box, orientation) into the option's channels and its fit map.
+
+    `scenario` is the reference whose catalog sets the box scales (for a trained network, the scenario it
+    was trained on); the pallet encoded may be any scenario's, its boxes any that fit it."""
 
     scenario: Scenario
 
     def __post_init__(self) -> None:
-        types = self.scenario.box_types
-        object.__setattr__(self, "strength", box_strength(self.scenario))
-        object.__setattr__(self, "density_scale", max(b.density for b in types))
-        object.__setattr__(self, "rigidity_scale", max(b.rigidity for b in types))
-        object.__setattr__(self, "mass_scale", max(b.density * b.volume for b in types))
+        object.__setattr__(self, "scales", BoxScales.of(self.scenario.box_types))
 
     def context(self, pallet: PalletState) -> EncodingContext:
         """The part of the encoding shared by every option on `pallet` (work it out once per state)."""
         rigidity = pallet.voxels[1]
         column_min = np.where(pallet.heightmap > 0, np.where(rigidity > 0, rigidity, np.inf).min(axis=2), np.inf)
-        return EncodingContext(StepContext.of(pallet, self.strength), top_values(pallet, rigidity),
+        return EncodingContext(StepContext.of(pallet, self.scales), top_values(pallet, rigidity),
                                top_values(pallet, pallet.voxels[0]), column_min)
 
     def encode(self, pallet: PalletState, box: Box, orientation: int,
@@ -88,9 +91,9 @@ class OptionEncoder:
             out[i] = terms[name]
         if footprint is not None:
             out[len(TERMS):len(TERMS) + len(EXTRA), :n, :m] = self._support_detail(footprint, context)
-        strength = self.strength.get(box, box.density * box.rigidity / (self.density_scale * self.rigidity_scale))
-        values = (strength, box.density / self.density_scale, box.rigidity / self.rigidity_scale,
-                  box.density * box.volume / self.mass_scale, lx / length, ly / width, lz / height,
+        scales = self.scales
+        values = (scales.strength_of(box), box.density / scales.density, box.rigidity / scales.rigidity,
+                  box.density * box.volume / scales.mass, lx / length, ly / width, lz / height,
                   context.step.hard_left, pallet.utilization)
         for i, value in enumerate(values, start=len(TERMS) + len(EXTRA)):
             out[i] = value
@@ -112,10 +115,10 @@ class OptionEncoder:
         mean_rig, mean_den = footprint.touched_sum(np.stack([context.top_rigidity, context.top_density])) / count
         min_rig = np.where(touching, sliding_window_view(context.top_rigidity, (lx, ly)), np.inf).min(axis=(2, 3))
         col_min = window_min(context.column_min, (lx, ly))
-        rs = self.rigidity_scale
+        rs = self.scales.rigidity
         out = np.stack([np.where(floor, 1.0, corners)]
                        + [np.where(floor, 1.0, h) for h in halves]
                        + [np.where(floor, 1.0, mean_rig / rs), np.where(floor, 1.0, np.minimum(min_rig, rs) / rs),
                           np.where(np.isfinite(col_min), np.minimum(col_min, rs) / rs, 1.0),
-                          np.where(floor, 0.0, mean_den / self.density_scale)])
+                          np.where(floor, 0.0, mean_den / self.scales.density)])
         return out.astype(np.float32)

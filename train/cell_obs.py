@@ -59,11 +59,14 @@ def option_rows(scenario: Scenario, buffer: Sequence[Box | None]) -> list[tuple[
 
 
 class CellObserver:
-    """Builds the per-cell observation of a pallet and buffer, with an optional mask provider."""
+    """Builds the per-cell observation of a pallet and buffer, with an optional mask provider.
 
-    def __init__(self, scenario: Scenario, mask: MaskProvider | None = None) -> None:
+    `reference` is the scenario whose catalog sets the box scales (`pallet_suite.cells.OptionEncoder`):
+    for a trained policy, the one it was trained on; by default `scenario` itself."""
+
+    def __init__(self, scenario: Scenario, mask: MaskProvider | None = None, reference: Scenario | None = None) -> None:
         self.scenario, self.mask = scenario, mask
-        self.encoder = OptionEncoder(scenario)
+        self.encoder = OptionEncoder(reference or scenario)
         self.k = max_options(scenario)
         length, width, _ = scenario.grid_shape
         self.space = spaces.Dict({

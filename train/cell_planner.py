@@ -37,13 +37,15 @@ class CellPolicyPlanner(Planner):
     name = "policy"
 
     def __init__(self, policy: CellPolicy, scenario: Scenario, mask: MaskProvider | None, verify: int = 0,
-                 samples: int = 2, seed: int = 0) -> None:
+                 samples: int = 2, seed: int = 0, trained: Scenario | None = None) -> None:
+        """`trained`: the scenario the policy was trained on, whose catalog sets the box scales it reads
+        (default `scenario`)."""
         if verify < 0 or samples < 1:
             raise PalletError(f"verify must be >= 0 and samples >= 1, got {verify} and {samples}")
         self.policy, self.scenario, self.mask = policy.eval(), scenario, mask
         self.verify, self.samples = verify, samples
-        self.observer = CellObserver(scenario, mask)
-        self.fits = CellObserver(scenario, None)  # every cell where the box fits: the rescue's candidates
+        self.observer = CellObserver(scenario, mask, trained)
+        self.fits = CellObserver(scenario, None, trained)  # every cell where the box fits: the rescue's candidates
         self.oracle = StabilityOracle(scenario)
         if verify:
             self.name = f"policy+verify{verify}"

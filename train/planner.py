@@ -11,6 +11,13 @@ the run's mask (the learned network for `online`, else the named provider), near
 first. When the mask allows no cell the policy's own cell is returned, and an env with the same
 mask ends the episode as infeasible, as in training. An empty slot chosen by the policy is
 replaced with the nearest filled one, since a real cell cannot pick nothing.
+
+What a planner serves (`check_serves`): the per-cell policy and its mask network are fully
+convolutional and read every box from its size, density and rigidity against the scales of the
+catalog they were trained on, so they serve any catalog on any grid up to the trained one (each of L,
+W and H), any buffer up to the trained one and any subset of the trained orientations; the
+paper's factorised policy has layers sized by its grid and buffer, so it serves exactly those it was
+trained with. Anything else is refused in one line naming what differs.
 """
 from __future__ import annotations
 
@@ -29,6 +36,36 @@ from pallet_suite.train.cell_obs import CellObserver
 from pallet_suite.train.cell_planner import CellPolicyPlanner
 from pallet_suite.train.checkpoint import CONFIG_FILE, latest_checkpoint, read_json
 from pallet_suite.train.observation import ObservationCodec
+
+
+def served_range(trained: Scenario, convolutional: bool = True) -> str:
+    """What a planner trained on `trained` serves, in words (`check_serves`'s rule)."""
+    grid = "x".join(map(str, trained.grid_shape))
+    if not convolutional:
+        return (f"exactly a {grid} grid, buffer {trained.buffer_size} and orientations "
+                f"{list(trained.orientations)}")
+    return (f"grids up to {grid} cells, buffers up to {trained.buffer_size} and orientations within "
+            f"{list(trained.orientations)}, with any boxes")
+
+
+def check_serves(path: str | Path, trained: Scenario, scenario: Scenario, convolutional: bool = True) -> None:
+    """CheckpointError in one line unless the planner trained on `trained` serves `scenario`: what it serves,
+    what differs and how to get a planner that serves it."""
+    grid, limit = scenario.grid_shape, trained.grid_shape
+    buffer, orientations = scenario.buffer_size, set(scenario.orientations)
+    if convolutional:
+        differs = [f"a {'x'.join(map(str, grid))} grid" if any(s > t for s, t in zip(grid, limit)) else "",
+                   f"buffer {buffer}" if buffer > trained.buffer_size else "",
+                   f"orientations {sorted(orientations)}" if orientations - set(trained.orientations) else ""]
+    else:
+        differs = [f"a {'x'.join(map(str, grid))} grid" if grid != limit else "",
+                   f"buffer {buffer}" if buffer != trained.buffer_size else "",
+                   f"orientations {sorted(orientations)}" if scenario.orientations != trained.orientations else ""]
+    differs = [d for d in differs if d]
+    if differs:
+        raise CheckpointError(f"{path}: the planner trained on '{trained.name}' serves "
+                              f"{served_range(trained, convolutional)}; the scenario '{scenario.name}' has "
+                              f"{' and '.join(differs)} (train one for it: pallet train --scenario FILE)")
 
 
 def eval_mask_name(mask: str) -> str:
@@ -52,7 +89,8 @@ class PolicyPlanner(Planner):
     def load(cls, path: str | Path, scenario: Scenario | None = None, seed: int = 0, verify: int = 0) -> Planner:
         """The planner in a run or checkpoint folder (a `CellPolicyPlanner` for a per-cell run, with
         decision-time verification of its best `verify` actions); CheckpointError if missing,
-        corrupt, pickled by an older version or for another grid. Nothing in the folder is unpickled."""
+        corrupt, pickled by an older version or for a scenario it does not serve (`check_serves`). Nothing in
+        the folder is unpickled."""
         from pallet_suite.train.agent import build_policy, load_policy_weights
         from pallet_suite.train.run import RunConfig
 
@@ -62,14 +100,8 @@ class PolicyPlanner(Planner):
         except (TypeError, KeyError, AttributeError, PalletError) as exc:
             raise CheckpointError(f"{folder / CONFIG_FILE}: not a training config ({exc})") from None
         trained = config.load_scenario()
-        if scenario is not None and scenario.grid_shape != trained.grid_shape:
-            raise CheckpointError(f"{path}: trained on a {'x'.join(map(str, trained.grid_shape))} grid "
-                                  f"('{trained.name}'), the scenario '{scenario.name}' has "
-                                  f"{'x'.join(map(str, scenario.grid_shape))}")
-        if scenario is not None and (scenario.buffer_size, scenario.orientations) != (
-                trained.buffer_size, trained.orientations):
-            raise CheckpointError(f"{path}: trained with buffer {trained.buffer_size} and orientations "
-                                  f"{list(trained.orientations)}, the scenario '{scenario.name}' differs")
+        if scenario is not None:
+            check_serves(path, trained, scenario, config.policy == "cells")
         scenario = scenario or trained
         mask = make_mask(eval_mask_name(config.mask), scenario, folder if config.mask == "online" else None,
                          seed=seed)
@@ -78,7 +110,7 @@ class PolicyPlanner(Planner):
             space = CellObserver(scenario).space
             policy = build_policy(space, env.action_space, config.agent, config.masking, "cells")
             load_policy_weights(policy, folder)
-            planner: Planner = CellPolicyPlanner(policy, scenario, mask, verify=verify, seed=seed)
+            planner: Planner = CellPolicyPlanner(policy, scenario, mask, verify=verify, seed=seed, trained=trained)
         else:
             if verify:
                 raise PalletError("--verify needs a per-cell policy checkpoint (this one has the paper's policy)")

@@ -13,12 +13,14 @@ corner, scaled to about [0, 1] (cells where the footprint leaves the pallet hold
   floor              1 where the box rests on the pallet floor
 
 `StepContext` holds the per-step facts the terms need (boxes still to come, the catalog's split
-into hard and soft boxes); `box_strength` is density x rigidity over the catalog's largest.
+into hard and soft boxes). What a planner reads about a box is computed from its size, density and
+rigidity against `BoxScales`, never looked up by the box: any box that fits the pallet can be read.
 """
 from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -26,15 +28,41 @@ from numpy.lib.stride_tricks import sliding_window_view
 from pallet_suite.boxes import Box
 from pallet_suite.pallet import PalletState
 from pallet_suite.planners.rules import bottom_left
-from pallet_suite.scenario import Scenario
 
 TERMS = ("drop", "top", "gap", "contact", "corner", "headroom", "support", "on_soft", "on_hard", "floor")
 
 
-def box_strength(scenario: Scenario) -> dict[Box, float]:
-    """Density x rigidity of each catalog box over the catalog's largest (1 = the strongest box)."""
-    top = max(b.density * b.rigidity for b in scenario.box_types)
-    return {b: b.density * b.rigidity / top for b in scenario.box_types}
+@dataclass(frozen=True)
+class BoxScales:
+    """What a box's properties are read against: the strength (density x rigidity), density, rigidity and
+    mass (density x volume, in the scenario's units) that count as 1.
+
+    A planner fixes its scales once, from a reference catalog (`of`: its largest values), and reads every
+    box against them, so a box of another catalog is read as the same numbers the planner was built on: a
+    trained planner keeps the scales of the catalog it was trained on (that catalog is in its metadata),
+    greedy takes those of the catalog it plans.
+    """
+
+    strength: float
+    density: float
+    rigidity: float
+    mass: float
+
+    @classmethod
+    def of(cls, boxes: Sequence[Box]) -> "BoxScales":
+        """The largest strength, density, rigidity and mass among `boxes` (a catalog's box types)."""
+        if not boxes:
+            raise ValueError("box scales need at least one box")
+        return cls(max(b.density * b.rigidity for b in boxes), max(b.density for b in boxes),
+                   max(b.rigidity for b in boxes), max(b.density * b.volume for b in boxes))
+
+    def strength_of(self, box: Box) -> float:
+        """The box's density x rigidity over the reference's (1 = as strong as the reference's strongest)."""
+        return box.density * box.rigidity / self.strength
+
+    def is_hard(self, box: Box) -> bool:
+        """Whether the box counts as hard: at least half the reference's strongest strength."""
+        return self.strength_of(box) >= 0.5
 
 
 @dataclass(frozen=True)
@@ -47,13 +75,17 @@ class StepContext:
     hard_rigidity: float
 
     @classmethod
-    def of(cls, pallet: PalletState, strength: dict[Box, float]) -> "StepContext":
+    def of(cls, pallet: PalletState, scales: BoxScales) -> "StepContext":
+        """The facts of `pallet`'s scenario at this step, its boxes read against `scales`."""
         scenario = pallet.scenario
         placed = Counter(p.box for p in pallet.placed)
-        left = Counter({box: count - placed[box] for box, count in scenario.catalog})
+        left = Counter()
+        for box, count in scenario.catalog:  # a box listed twice counts twice
+            left[box] += count
+        left.subtract(placed)
         remaining = [box for box, count in left.items() if count > 0]
         smallest = min((min(b.size) / scenario.resolution for b in remaining), default=0.0)
-        hard = [b for b in scenario.box_types if strength[b] >= 0.5]
+        hard = {b for b in scenario.box_types if scales.is_hard(b)}
         total_hard = sum(count for box, count in scenario.catalog if box in hard)
         hard_left = sum(left[b] for b in hard) / total_hard if total_hard else 0.0
         rigidity = min((b.rigidity for b in hard), default=np.inf)

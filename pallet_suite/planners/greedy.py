@@ -13,7 +13,8 @@ higher is better (every term is scaled to about [0, 1]):
     (soft boxes stack on soft ones, so they do not take room a hard box needs below it)
   - w_crush    * strength * share of the footprint resting on soft tops (a heavy box crushes them)
 
-`strength` is the box's density x rigidity over the catalog's largest. The best `verify` candidates
+`strength` is the box's density x rigidity over the catalog's largest (`BoxScales`: computed from the
+box's properties, so a box outside the catalog is read too). The best `verify` candidates
 (the best the robot can reach, where the state says what it can) are then checked by physics
 (`pallet_suite.planners.verify`): dropped `samples` times with the
 scenario's placement noise, the first that stays well inside the thresholds wins.
@@ -27,7 +28,7 @@ import numpy as np
 from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.planners.base import Placement, Planner, PlanningState
-from pallet_suite.planners.features import StepContext, box_strength, cell_terms
+from pallet_suite.planners.features import BoxScales, StepContext, cell_terms
 from pallet_suite.planners.options import (Option, enumerate_options, filled_slots, give_up, ranked_cells,
                                            reachable_first)
 from pallet_suite.planners.verify import verify_candidates
@@ -58,7 +59,7 @@ class GreedyPlanner(Planner):
         self.scenario, self.weights, self.verify, self.samples = scenario, weights, verify, samples
         self.mask = HeuristicMask()
         self.oracle = StabilityOracle(scenario)
-        self.strength = box_strength(scenario)
+        self.scales = BoxScales.of(scenario.box_types)
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -75,7 +76,7 @@ class GreedyPlanner(Planner):
 
     def rank(self, state: PlanningState, options: list[Option]) -> list[tuple[float, Option, int, int]]:
         """The best `verify` (score, option, x, y) the robot can reach, best first."""
-        context = StepContext.of(state.pallet, self.strength)
+        context = StepContext.of(state.pallet, self.scales)
         scores = [np.where(option.feasible, self.score(state, option, context), -np.inf) for option in options]
         best = reachable_first(state, ranked_cells(options, scores, descending=True), self.verify)
         index = {(option.slot, option.orientation): (option, score) for option, score in zip(options, scores)}
@@ -89,7 +90,7 @@ class GreedyPlanner(Planner):
         """float[L, W] greedy score of each cell for this option (-inf where the footprint leaves the pallet)."""
         w = self.weights
         t = cell_terms(state.pallet, option.extent, option.drop, context)
-        strength = self.strength.get(option.box, 1.0)
+        strength = self.scales.strength_of(option.box)
         soft_low = (1.0 - strength) * context.hard_left * np.where(t["floor"] > 0, 1.0, t["on_hard"])
         score = (w.contact * t["contact"] - w.top * t["top"] - w.gap * t["gap"] - w.bottom_left * t["corner"]
                  - w.headroom * t["headroom"] + w.hard * strength * (1 - t["top"]) - w.soft_low * soft_low

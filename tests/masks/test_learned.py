@@ -79,8 +79,9 @@ def test_checkpoint_errors(paper, quick, tmp_path, net, key, value):
         make_learned_mask(paper, checkpoint=tmp_path / "missing")
     mask = make_learned_mask(paper, net=net)
     folder = save_checkpoint(tmp_path / "ck", mask.model, mask.encoding)
-    with pytest.raises(CheckpointError, match="grid"):
-        make_learned_mask(quick, checkpoint=folder)
+    small = make_learned_mask(quick, net=net)
+    with pytest.raises(CheckpointError, match="grid"):  # a grid larger than the one trained on
+        make_learned_mask(paper, checkpoint=save_checkpoint(tmp_path / "small", small.model, small.encoding))
     config = json.loads((folder / "mask.json").read_text())
     config["network"][key] = value
     (folder / "mask.json").write_text(json.dumps(config))

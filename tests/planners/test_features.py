@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from pallet_suite.labelling.states import mid_episode_queries
-from pallet_suite.planners.features import Footprint, StepContext, box_strength, cell_terms, window_min, window_sum
+from pallet_suite.planners.features import BoxScales, Footprint, StepContext, cell_terms, window_min, window_sum
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,7 @@ def test_window_sum_and_min_are_the_sums_and_minima_of_each_window(size):
 @pytest.mark.parametrize("extent", [(4, 6, 6), (6, 6, 4), (8, 6, 6)])
 def test_drop_map_and_support_terms_match_their_definition(paper, states, extent):
     lx, ly, lz = extent
-    context = StepContext.of(states[0], box_strength(paper))
+    context = StepContext.of(states[0], BoxScales.of(paper.box_types))
     for pallet in states:
         heights = pallet.heightmap
         drop = pallet.drop_map(extent)

@@ -1,4 +1,5 @@
 """PolicyPlanner: loads run and checkpoint folders, plans feasible placements, rejects bad checkpoints."""
+import re
 import shutil
 
 import gymnasium as gym
@@ -11,7 +12,7 @@ from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.pallet import PalletState
 from pallet_suite.planners.base import PlanningState
 from pallet_suite.planners.rollout import run_episode
-from pallet_suite.scenario import load_scenario
+from pallet_suite.scenario import Scenario, load_scenario
 from pallet_suite.train.agent import AgentConfig
 from pallet_suite.train.checkpoint import latest_checkpoint
 from pallet_suite.train.planner import PolicyPlanner
@@ -145,3 +146,55 @@ def test_the_planner_plays_its_best_placement_the_robot_can_reach(run_dir, quick
         assert played == ranked[1]
     nowhere = PlanningState(free.pallet, free.buffer, lambda placement: False)
     assert planner.plan(nowhere) == give_up(nowhere)
+
+
+def _variant(name: str, **changes) -> Scenario:
+    """A bundled scenario with top-level fields (or pallet fields, under `pallet`) replaced."""
+    from pallet_suite.scenario import parse_scenario
+
+    data = load_scenario(name).to_dict()
+    data["pallet"] = {**data["pallet"], **changes.pop("pallet", {})}
+    return parse_scenario({**data, **changes, "name": f"{name}_variant"})
+
+
+def test_a_per_cell_planner_serves_a_smaller_grid_buffer_and_orientations(real):
+    """The paper planner (25x25x20, buffer 5, all orientations) plays the real cell's 24x24x20 pallet with
+    buffer 1 and rotation about z, with its own learned mask on the smaller grid."""
+    from pallet_suite.masks.registry import make_mask
+    from pallet_suite.resources import asset
+
+    scenario = _variant("real", arm=None)
+    planner = PolicyPlanner.load(asset("checkpoints", "paper"), scenario=scenario)
+    mask = make_mask("learned", scenario, asset("checkpoints", "paper"))
+    state = PlanningState(PalletState(scenario), (scenario.box_types[0],))
+    placement = planner.plan(state)
+    assert placement.slot == 0 and placement.orientation in scenario.orientations
+    allowed = mask.feasible(state.pallet, scenario.box_types[0], placement.orientation)
+    assert allowed.shape == (24, 24) and allowed[placement.cell]
+
+
+@pytest.mark.parametrize("checkpoint, changes, named", [
+    ("paper", {"pallet": {"max_height": 24}}, "a 25x25x24 grid"),
+    ("paper", {"buffer_size": 6}, "buffer 6"),
+    ("real", {"arm": None, "orientations": "all"}, "orientations [0, 1, 2, 3, 4, 5]"),
+])
+def test_a_scenario_outside_the_range_is_refused_naming_what_differs(checkpoint, changes, named):
+    from pallet_suite.resources import asset
+
+    base = "paper" if checkpoint == "paper" else "real"
+    with pytest.raises(CheckpointError, match=rf"serves .*; the scenario '{base}_variant' has {re.escape(named)} "
+                                              r"\(train one for it: pallet train --scenario FILE\)"):
+        PolicyPlanner.load(asset("checkpoints", checkpoint), scenario=_variant(base, **changes))
+
+
+def test_eval_refuses_a_taller_pallet_in_one_line_with_exit_2(tmp_path):
+    import yaml
+    from click.testing import CliRunner
+
+    from pallet_suite.cli import main
+
+    tall = tmp_path / "tall.yaml"
+    tall.write_text(yaml.safe_dump(_variant("paper", pallet={"max_height": 24}).to_dict()))
+    result = CliRunner().invoke(main, ["eval", "--scenario", str(tall), "--checkpoint", "paper", "--episodes", "1"])
+    assert result.exit_code == 2, result.output
+    assert result.output.strip().count("\n") == 0 and "25x25x24 grid" in result.output
