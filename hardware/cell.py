@@ -119,6 +119,7 @@ def open_cell(calibration: Calibration, arm: ArmModel, bus: BusConfig, dry_run: 
             sim.close()
         raise
     driver.on_halt.append(gripper.valve_off)
+    driver.monitors.append(link.controller.check)  # a bus-off stops the arm even when no send fails in it
     cell = Cell(link, driver, gripper, sim)
     try:
         driver.start()  # on failure it has disabled every drive

@@ -21,6 +21,7 @@ from typing import Callable
 import can
 import canopen
 
+from pallet_suite.hardware.can.controller import CAN_ERR_BUSOFF, CAN_ERR_RESTARTED, ControllerWatch
 from pallet_suite.hardware.errors import BusError
 
 LOG_SUFFIXES = (".log", ".asc", ".blf")
@@ -137,8 +138,10 @@ class FrameLog(can.Listener):
 class LoggedNetwork(canopen.Network):
     """A canopen Network that also hands each frame it sends to `frame_logger`.
 
-    Two controller faults can be rehearsed on it: `bus_off(seconds)` (every send fails as on a
-    bus-off CAN controller until it recovers) and `silence()` (a dead controller: nothing goes out).
+    Two controller faults can be rehearsed on it: `bus_off(seconds)` (a bus-off CAN controller until
+    it recovers: every send fails, its state reads ERROR, and it reports the bus-off and the restart
+    with error frames to the listeners, as SocketCAN does) and `silence()` (a dead controller:
+    nothing goes out).
     """
 
     frame_logger: FrameLog | None = None
@@ -148,6 +151,28 @@ class LoggedNetwork(canopen.Network):
 
     def bus_off(self, seconds: float) -> None:
         self._bus_off_until = time.monotonic() + seconds
+        self._report_error(CAN_ERR_BUSOFF)
+        restart = threading.Timer(seconds, self._report_error, [CAN_ERR_RESTARTED])
+        restart.daemon = True
+        restart.start()
+
+    def _report_error(self, flag: int) -> None:
+        """Hand the listeners the error frame a SocketCAN controller delivers for `flag` (rehearsal only)."""
+        frame = can.Message(timestamp=time.time(), arbitration_id=flag, is_extended_id=False, is_error_frame=True,
+                            dlc=8, data=bytes(8), channel=self.log_channel)
+        for listener in list(self.listeners):
+            if isinstance(listener, can.Listener):
+                listener.on_message_received(frame)
+
+    def controller_state(self) -> can.BusState:
+        """The CAN controller's state: ERROR while a rehearsed bus-off lasts, else what the interface reports
+        (ACTIVE where it reports nothing)."""
+        if time.monotonic() < self._bus_off_until:
+            return can.BusState.ERROR
+        try:
+            return self.bus.state if self.bus is not None else can.BusState.ACTIVE
+        except NotImplementedError:
+            return can.BusState.ACTIVE
 
     def silence(self) -> None:
         self._silent = True
@@ -171,6 +196,8 @@ class CanLink:
         self.bus = bus
         self.network = LoggedNetwork()
         self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE_S
+        self.controller = ControllerWatch(self.network.controller_state)  # the driver polls `controller.check`
+        self.network.listeners.append(self.controller)
         self.logger: FrameLog | None = None
         if log_path is not None:
             check_log_path(log_path)

@@ -59,7 +59,8 @@ FAULT_TABLE = {
     "stalled_feedback": ("shoulder_pan_joint", r"feedback stalled"),
     "position_limit": ("shoulder_pan_joint", r"position limit active"),
     "vacuum_loss": ("gripper", r"vacuum lost while holding a box"),
-    "bus_off": ("CAN bus", r"the controller cannot send \(CAN controller is bus-off"),
+    "bus_off": ("CAN bus", r"the controller went bus-off \(error frame 0x00000040 \(bus-off\)\)|"
+                           r"the controller cannot send \(CAN controller is bus-off"),
     "interrupt": (None, r"interrupted by the operator \(Ctrl-C\)"),
     "camera_error": ("camera", r"RuntimeError: camera driver: frame transfer failed"),
     "camera_dropout": ("camera", r"no frame: no frame from the camera for 1.0 s"),
@@ -184,6 +185,30 @@ def test_cli_rehearsed_fault_exits_3_with_the_reason(tmp_path):
     assert result.exit_code == 3, result.output
     assert "error: safe_stop: vacuum lost while holding a box" in result.output
     assert_safe_stop(log)
+
+
+# Every rehearsed fault from the CLI, at the first box and a later one, and bus_off at each of boxes 0-4 at
+# the cell's own speed: there its 0.2 s window falls where nothing is sent (the faster joints of cell_fast
+# send often enough for a send to fail in it), and it must stop the arm all the same (issue 23).
+CLI_FAULTS = [(kind, box) for kind in sorted(KINDS) for box in ((0, 1, 2, 3, 4) if kind == "bus_off" else (0, 2))]
+CLI_AT_CELL_SPEED = {*AT_CELL_SPEED, "bus_off"}
+
+
+@pytest.mark.parametrize("kind,box", CLI_FAULTS, ids=[f"{kind}@{box}" for kind, box in CLI_FAULTS])
+def test_cli_every_rehearsed_fault_ends_in_a_safe_stop(kind, box):
+    from pallet_suite.commands.deploy import EXIT_CODES
+
+    calibration = "cell" if kind in CLI_AT_CELL_SPEED else "cell_fast"
+    result = CliRunner().invoke(main, DEPLOY + ["--dry-run", "--camera", "synthetic", "--calibration", calibration,
+                                                "--inject-fault", f"{kind}@{box}", "--no-pile-check", "--json"])
+    summary = json.loads(result.stdout)["summary"]
+    status = "stop_unconfirmed" if kind in UNCONFIRMED else "safe_stop"
+    assert (result.exit_code, summary["status"], summary["end_reason"]) == (EXIT_CODES[status], status, "safe_stop"), \
+        result.stderr[-600:]
+    assert summary["boxes_placed"] == (summary["boxes_total"] if kind in AT_SHUTDOWN else box)
+    if kind in FAULT_TABLE:
+        joint, reason = FAULT_TABLE[kind]
+        assert summary["stop_joint"] == joint and re.search(reason, summary["stop_reason"]), summary["stop_reason"]
 
 
 @pytest.mark.slow
