@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from pallet_suite.errors import PalletError
 from pallet_suite.planners.base import Planner
+from pallet_suite.placement.loop import transport_summary
 from pallet_suite.placement.target import END_REASONS
 from pallet_suite.planners.rollout import EpisodeStats, run_episode
 from pallet_suite.processes import context, die_with_parent
@@ -72,7 +73,8 @@ def common_keys(stats: list[EpisodeStats]) -> dict[str, Any]:
             "mean_utilization": float(np.mean([s.utilization for s in stats])),
             "end_reasons": {reason: reasons[reason] for reason in END_REASONS if reasons.get(reason)},
             "placements": int(sum(s.length for s in stats)), "collisions": 0, "unreachable": 0,
-            "agreement_rate": None, "s_per_placement": None}
+            "agreement_rate": None, "s_per_placement": None,
+            **transport_summary([s.transport for s in stats], [s.end_reason == "success" for s in stats])}
 
 
 _WORKER: dict[str, Any] = {}

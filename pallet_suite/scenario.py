@@ -89,6 +89,7 @@ class Scenario:
     source: str = ""
     execution_noise: Noise = EXACT
     arm: str | None = None
+    transport_k: float | None = None  # `transport: {k: ...}`: each finished pallet is tested at k*g (EUMOS 40509)
 
     def with_execution_noise(self, on: bool | None) -> "Scenario":
         """This scenario with execution noise switched on or off (None: as the file says).
@@ -100,6 +101,12 @@ class Scenario:
         if not on:
             return replace(self, execution_noise=EXACT)
         return self if not self.execution_noise.exact else replace(self, execution_noise=self.noise)
+
+    def with_transport(self, k: float | None) -> "Scenario":
+        """This scenario with its transport test at `k` g (None: as the file says); ScenarioError outside TRANSPORT_K."""
+        if k is None:
+            return self
+        return replace(self, transport_k=TRANSPORT_K.check(k, "transport.k", ScenarioError))
 
     def friction_of(self, box: Box) -> float:
         """The friction coefficient of `box`'s faces: its catalogue entry's `friction`, else the box-box one."""
@@ -154,6 +161,7 @@ class Scenario:
                                   "max_travel_fraction": self.crush.max_travel_fraction}},
             "episode": {"empty_slot_penalty": self.empty_slot_penalty},
             **({"arm": self.arm} if self.arm is not None else {}),
+            **({"transport": {"k": self.transport_k}} if self.transport_k is not None else {}),
         }
 
 
@@ -231,7 +239,7 @@ def _described(scenario: object) -> str:
 
 # Known fields of a scenario file, by section (a key outside these is a typo, refused with a "did you mean").
 TOP_KEYS = ("name", "unit", "pallet", "buffer_size", "orientations", "boxes", "noise", "execution_noise",
-            "stability", "physics", "episode", "arm")
+            "stability", "physics", "episode", "arm", "transport")
 PALLET_KEYS = ("length", "width", "max_height", "resolution")
 BOX_ENTRY_KEYS = ("size", "density", "rigidity", "count", "friction")
 NOISE_KEYS = ("xy_std", "yaw_std_deg")
@@ -240,6 +248,7 @@ PHYSICS_KEYS = ("friction", "crush")
 FRICTION_KEYS = ("box_box", "box_pallet")
 CRUSH_KEYS = ("coefficient_pa", "exponent", "travel", "max_travel_fraction")
 EPISODE_KEYS = ("empty_slot_penalty",)
+TRANSPORT_KEYS = ("k",)
 # Ranges of the fields that do not scale with the pallet (those that do are bounded by it below).
 POSITIVE = Bound(0.0, math.inf, low_open=True)
 NON_NEGATIVE = Bound(0.0, math.inf)
@@ -250,6 +259,8 @@ CRUSH_COEFFICIENT = Bound(1.0, 1e9, "Pa")
 CRUSH_EXPONENT = Bound(0.0, 10.0)
 TRAVEL_FRACTION = Bound(0.0, 1.0, low_open=True, high_open=True)
 EMPTY_SLOT_PENALTY = Bound(-100.0, 100.0)
+# The acceleration of the EUMOS 40509 transport test, in g (0.5: the usual road requirement).
+TRANSPORT_K = Bound(0.0, 2.0, "g", low_open=True)
 
 
 def _section(data: dict, key: str, known: tuple[str, ...], default: Any = ...) -> dict:
@@ -363,12 +374,15 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
     episode = _section(data, "episode", EPISODE_KEYS, {})
     penalty = _value(episode, "empty_slot_penalty", "episode", EMPTY_SLOT_PENALTY, -1.0)
     arm = _arm(data, source, buffer_size, orientations)
+    transport = _get(data, "transport", "", None)  # optional; when given, k is required
+    transport_k = None if transport is None else _value(
+        mapping(transport, "transport", ScenarioError, TRANSPORT_KEYS), "k", "transport", TRANSPORT_K)
     scenario = Scenario(name=name, unit=unit, pallet_size=(length, width), max_height=max_height,
                         resolution=resolution, buffer_size=buffer_size, orientations=orientations,
                         catalog=tuple(catalog), noise=noise, thresholds=thresholds, crush=crush,
                         friction=friction, pallet_friction=pallet_friction, box_friction=tuple(box_friction),
                         empty_slot_penalty=penalty, source=source,
-                        execution_noise=execution_noise, arm=arm)
+                        execution_noise=execution_noise, arm=arm, transport_k=transport_k)
     if arm is not None:
         from pallet_suite.motion.geometry import CellGeometryError, check_cell_scale, load_cell_geometry
 

@@ -20,6 +20,7 @@ from pallet_suite.commands.options import (Bundled, execution_noise_option, plan
                                            scenario_options, verify_option)
 from pallet_suite.commands.paths import output_file, output_folder
 from pallet_suite.commands.streams import stdout_to_stderr
+from pallet_suite.commands.transport import transport_option
 
 if TYPE_CHECKING:
     from pallet_suite.plan import PlanStep
@@ -28,6 +29,11 @@ if TYPE_CHECKING:
 EXIT_CODES = {"safe_stop": 3, "refused": 1, "unstable": 1, "stop_unconfirmed": 4}
 NO_DEMO_EXIT = 1
 PLAN_INCOMPLETE_EXIT = 1
+# Units of the text report's figures: a unit word in the key (`duration_s`, `plan_latency_ms_median`), the keys
+# named here, and the keys in the scenario's length unit.
+UNIT_WORDS = ("mm", "ms", "deg", "s")
+KEY_UNITS = {"transport_k": "g"}
+SCENARIO_UNIT_KEYS = ("pose_error_xy_median", "pose_error_xy_max", "drift", "sink", "xy", "z")
 # Options whose choice a plan file makes itself (parameter name, flag).
 PLAN_FIXES = (("preset", "--preset"), ("scenario_file", "--scenario"), ("planner_name", "--planner"),
               ("checkpoint", "--checkpoint"))
@@ -53,7 +59,21 @@ def plan_inputs(ctx: click.Context, plan_file: str) -> tuple[Scenario, list[Plan
     if clashes:
         raise PalletError(f"--plan names its own scenario and placements: drop {' and '.join(clashes)}")
     scenario, steps = load_checked_plan(plan_file)
-    return scenario.with_execution_noise(ctx.params["execution_noise"]), steps
+    return scenario.with_execution_noise(ctx.params["execution_noise"]).with_transport(ctx.params["transport_k"]), steps
+
+
+def figure(key: str, value, unit: str) -> str:
+    """A report value as the text report prints it: numbers to 4 significant digits with the unit their key
+    names (`UNIT_WORDS`, `KEY_UNITS`, `SCENARIO_UNIT_KEYS` in `unit`), mappings and lists item by item."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {figure(k, v, unit)}" for k, v in value.items()) + "}"
+    if isinstance(value, list):
+        return "[" + ", ".join(figure(key, v, unit) for v in value) + "]"
+    if isinstance(value, bool) or not isinstance(value, float):
+        return str(value)
+    symbol = unit if key in SCENARIO_UNIT_KEYS else KEY_UNITS.get(key) or next(
+        (word for word in key.split("_") if word in UNIT_WORDS), "")
+    return f"{value:.4g}" + (f" {symbol}" if symbol else "")
 
 
 @click.command()
@@ -63,6 +83,7 @@ def plan_inputs(ctx: click.Context, plan_file: str) -> tuple[Scenario, list[Plan
                    "instead of a planner; its scenario is used.")
 @scenario_options(default="real")
 @execution_noise_option
+@transport_option
 @planner_options
 @verify_option(default=6)
 @click.option("--episodes", default=1, show_default=True, type=click.IntRange(1),
@@ -169,8 +190,11 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
+        from pallet_suite.commands.simulate import unit_symbol
+
+        unit = unit_symbol(scenario.unit)
         for key, value in report["summary"].items():
-            click.echo(f"{key:32s} {value}")
+            click.echo(f"{key:32s} {figure(key, value, unit)}")
     status = report["summary"].get("status")
     if status in EXIT_CODES:
         click.echo(f"error: {status}: {report['summary'].get('stop_reason')}", err=True)

@@ -7,12 +7,14 @@ import click
 
 from pallet_suite.commands.options import (execution_noise_option, planner_options, resolve_planner, scenario_options,
                                            verify_option)
+from pallet_suite.commands.transport import transport_line, transport_option
 
 
 @click.command()
 @planner_options
 @scenario_options(default="paper")
 @execution_noise_option
+@transport_option
 @verify_option(default=0)
 @click.option("--episodes", default=100, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(0), help="Episode i uses seed + i.")
@@ -52,7 +54,9 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
         episode = run_episode(scenario, planner, seed, mask=mask_name, record=True, **(env_kwargs or {}))
         write_episode(episode, render)
     if as_json:
-        click.echo(json.dumps({**summary, **common}, indent=2))
+        pallets = [{"seed": s.seed, "end_reason": s.end_reason, "utilization": s.utilization,
+                    "transport": s.transport} for s in stats] if common["transport_k"] is not None else None
+        click.echo(json.dumps({**summary, **common, **({"transport_pallets": pallets} if pallets else {})}, indent=2))
         return
     click.echo(f"planner {planner.name} on {scenario.name} (mask {mask_name}), {episodes} episodes")
     for key, value in summary.items():
@@ -62,5 +66,7 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
         click.echo(f"  {key:22s} {value:8.3f}   95% [{low:.3f}, {high:.3f}]")
     reasons = ", ".join(f"{reason} {count}" for reason, count in common["end_reasons"].items())
     click.echo(f"  complete pallets       {common['complete']} of {episodes} (ends: {reasons})")
+    if transport_line(common):
+        click.echo(f"  {transport_line(common)}")
     if render:
         click.echo(f"  wrote {render}")

@@ -1,13 +1,40 @@
-"""`pallet transport PLAN`: the acceleration test after EUMOS 40509 on the pile a plan builds."""
+"""`pallet transport PLAN`: the acceleration test after EUMOS 40509 on the pile a plan builds; and
+`--transport-k`, the option by which eval and deploy test every pallet they finish."""
 from __future__ import annotations
 
+import functools
 import json
 import math
+from collections.abc import Callable
 
 import click
 
 from pallet_suite.commands.options import Bundled
 from pallet_suite.commands.simulate import unit_symbol
+
+
+def transport_option(func: Callable) -> Callable:
+    """Adds --transport-k K; goes under `scenario_options` and sets its scenario's transport test (neither
+    given: as the scenario's `transport: {k: ...}` says, else no test)."""
+
+    @click.option("--transport-k", "transport_k", type=click.FloatRange(0.0, 2.0, min_open=True), default=None,
+                  help="Test every finished pallet at this acceleration (in g, 0 < K <= 2; EUMOS 40509, as `pallet "
+                       "transport --k`); the summary gains the transport-safe share. Default: the scenario's "
+                       "`transport: {k: ...}`, else no test.")
+    @functools.wraps(func)
+    def wrapper(*args, scenario, transport_k: float | None, **kwargs):
+        return func(*args, scenario=scenario.with_transport(transport_k), **kwargs)  # with_transport refuses NaN
+
+    return wrapper
+
+
+def transport_line(summary: dict) -> str | None:
+    """The text report's line on the transport test (the summary's keys from `placement.loop`), None without one."""
+    if summary.get("transport_k") is None:
+        return None
+    return (f"transport-safe at {summary['transport_k']:g} g (EUMOS 40509): {summary['transport_safe']:.3f} of pallets, "
+            f"complete and safe {summary['transport_safe_complete']:.3f}; "
+            f"{summary['transport_s_per_pallet']:.2f} s per pallet's test")
 
 
 @click.command()

@@ -25,6 +25,7 @@ platform, measured from the pile at rest before the pulse):
 """
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -36,15 +37,18 @@ from pallet_suite.pallet import PalletState
 from pallet_suite.physics.measure import PileMeasure
 from pallet_suite.physics.oracle import CheckScene
 from pallet_suite.physics.scene import GRAVITY, TIMESTEP
+from pallet_suite.scenario import TRANSPORT_K
 
 RISE_S, DWELL_S, RELEASE_S = 0.05, 0.3, 0.1
 # After the pulse the pile is left to come to rest: 0.3 s at most left a 24-in column of light boxes
-# still rocking back at 0.25 g (its permanent lean read 0.05 g low); 0.5 s lets it settle.
-REST_MIN_S, REST_MAX_S = 0.1, 0.5
+# still rocking back at 0.25 g (its permanent lean read 0.05 g low); 0.5 s lets it settle. A pile the
+# pulse did not move is calm at once after the release, so the rest ends at its second calm check
+# (20 ms) instead of a fixed 0.1 s: a fifth of a passing pulse's steps.
+REST_MIN_S, REST_MAX_S = 0.0, 0.5
 PRE_SETTLE_MAX_S = 0.5                     # before it: the pile, every box free, settled to rest
 CHECK_EVERY = 5                            # steps between measurements (10 ms)
 ELASTIC_LIMIT, PERMANENT_LIMIT, LAYER_SHIFT_LIMIT = 0.10, 0.05, 0.02
-K_MAX, K_STEP = 2.0, 0.05                  # the k-value's range and resolution, in g
+K_MAX, K_STEP = TRANSPORT_K.high, 0.05     # the k-value's range and resolution, in g
 DIRECTIONS = {"+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
 AXES = {"x": ("+x", "-x"), "y": ("+y", "-y"), "both": ("+x", "-x", "+y", "-y")}
 
@@ -234,8 +238,17 @@ class TransportTest:
                                tuple(int(i) for i in displaced), self._poses(), completed)
 
     def run(self, k: float, axis: str = "both", early_exit: bool = False) -> TransportResult:
-        """The test at `k` in each direction of `axis` ("x": +x and -x, "y", or "both")."""
-        return TransportResult(k, tuple(self.pulse(k, d, early_exit) for d in AXES[axis]))
+        """The test at `k` in each direction of `axis` ("x": +x and -x, "y", or "both").
+
+        With `early_exit` only the verdict is wanted: each pulse stops once it crosses the elastic limit,
+        and no direction is tried after the first that fails (the result then holds fewer directions).
+        """
+        directions: list[DirectionResult] = []
+        for direction in AXES[axis]:
+            directions.append(self.pulse(k, direction, early_exit))
+            if early_exit and not directions[-1].passed:
+                break
+        return TransportResult(k, tuple(directions))
 
     def k_value(self, axis: str = "both") -> tuple[float, TransportResult | None, TransportResult | None]:
         """(k-value, the test at it, the test at the next K_STEP up): the largest multiple of K_STEP up to
@@ -256,3 +269,24 @@ def _pile_scene(state: PalletState) -> CheckScene:
     for placed, pose in zip(state.placed[:-1], state.poses[:-1]):
         rest.add(placed, pose)
     return CheckScene(rest, state.placed[-1], list(range(len(rest.placed))), [])
+
+
+def pallet_verdict(state: PalletState, k: float, axis: str = "both") -> dict:
+    """A finished pallet's transport verdict at `k` g, for the metrics of eval and deploy: {"k", "passed",
+    "failed" (the first failing direction's broken criteria), "direction" (that direction), "reason",
+    "seconds" (wall time of the test: it runs once per pallet)}.
+
+    Only the verdict is wanted, so the test stops at the first failing direction (`TransportTest.run`'s
+    early exit). A pallet with no box, or whose pile does not stand once every box is simulated, is not
+    transport-safe: "passed" False with the reason.
+    """
+    start = time.perf_counter()
+    try:
+        result = TransportTest(state).run(k, axis, early_exit=True)
+    except PalletError as exc:
+        return {"k": k, "passed": False, "failed": [], "direction": None, "reason": str(exc),
+                "seconds": time.perf_counter() - start}
+    failing = next((d for d in result.directions if not d.passed), None)
+    return {"k": k, "passed": result.passed, "failed": failing.failed if failing else [],
+            "direction": failing.direction if failing else None, "reason": None,
+            "seconds": time.perf_counter() - start}

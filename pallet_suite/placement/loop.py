@@ -11,17 +11,23 @@ robosuite and the real cell sit in one table:
 - `agreement_rate`: share of judged placements where the teleport verdict matches the arm's
   (None where the target judges only once).
 - `s_per_placement`: median wall-clock seconds of carrying out one placement.
+- `transport_k`: the acceleration (g) each finished pallet was tested at (EUMOS 40509,
+  `pallet_suite.physics.transport`; the scenario's `transport: {k: ...}`), None without a test;
+  `transport_safe`: share of pallets that pass it; `transport_safe_complete`: share that are complete
+  and pass it; `transport_s_per_pallet`: median wall-clock seconds of one pallet's test (its cost).
 """
 from __future__ import annotations
 
 import statistics
 from dataclasses import dataclass, field
 from pallet_suite.errors import PlacementError, PlanError
+from pallet_suite.physics.transport import pallet_verdict
 from pallet_suite.placement.target import END_REASONS, Step, Target, TargetStop
 from pallet_suite.planners.base import Planner
 
 SUMMARY_KEYS = ("target", "episodes", "complete", "success_rate", "mean_utilization", "end_reasons", "placements",
-                "collisions", "unreachable", "agreement_rate", "s_per_placement")
+                "collisions", "unreachable", "agreement_rate", "s_per_placement", "transport_k", "transport_safe",
+                "transport_safe_complete", "transport_s_per_pallet")
 
 
 @dataclass
@@ -40,11 +46,13 @@ class Episode:
     truncated: bool = False
     steps: list[Step] = field(default_factory=list)
     extra: dict = field(default_factory=dict)
+    transport: dict | None = None  # the finished pile's transport verdict (`transport.pallet_verdict`), if tested
 
     def as_dict(self) -> dict:
         return {"episode": self.episode, "seed": self.seed, "end_reason": self.end_reason,
                 "stop_detail": self.stop_detail, "placed": self.placed, "boxes_total": self.boxes_total,
-                "utilization": self.utilization, **self.extra}
+                "utilization": self.utilization, **({"transport": self.transport} if self.transport else {}),
+                **self.extra}
 
 
 def play_episode(target: Target, planner: Planner, seed: int, episode: int = 0) -> Episode:
@@ -87,8 +95,23 @@ def play_episode(target: Target, planner: Planner, seed: int, episode: int = 0) 
     extra = target.finish(end)
     end = extra.pop("end_reason", end)
     pallet = target.pallet
+    k = pallet.scenario.transport_k
     return Episode(episode, seed, end, detail, len(pallet.placed), target.boxes_total(), pallet.utilization,
-                   reward, len(steps), end == "truncated", steps, extra)
+                   reward, len(steps), end == "truncated", steps, extra,
+                   None if k is None else pallet_verdict(pallet, k))
+
+
+def transport_summary(verdicts: list[dict | None], complete: list[bool]) -> dict:
+    """The summary's transport keys (module doc) from each pallet's verdict (None: not tested) and whether
+    it is complete; all None when no pallet was tested."""
+    tested = [(v, done) for v, done in zip(verdicts, complete) if v is not None]
+    if not tested:
+        return {"transport_k": None, "transport_safe": None, "transport_safe_complete": None,
+                "transport_s_per_pallet": None}
+    return {"transport_k": tested[0][0]["k"],
+            "transport_safe": sum(v["passed"] for v, _ in tested) / len(tested),
+            "transport_safe_complete": sum(v["passed"] and done for v, done in tested) / len(tested),
+            "transport_s_per_pallet": statistics.median(v["seconds"] for v, _ in tested)}
 
 
 def summarize_episodes(target: str, episodes: list[Episode]) -> dict:
@@ -107,6 +130,7 @@ def summarize_episodes(target: str, episodes: list[Episode]) -> dict:
         "unreachable": sum(s.end == "unreachable" for s in steps),
         "agreement_rate": sum(s.teleport_stable == s.arm_stable for s in judged) / len(judged) if judged else None,
         "s_per_placement": statistics.median(seconds) if seconds else None,
+        **transport_summary([e.transport for e in episodes], [e.end_reason == "success" for e in episodes]),
     }
 
 

@@ -36,10 +36,12 @@ class EpisodeStats:
     truncated: bool
     frames: list[PalletState] = field(default_factory=list)
     ending: Ending | None = None
+    transport: dict | None = None  # the finished pile's transport verdict, when the scenario asks for one
 
     def as_dict(self) -> dict:
         return {"seed": self.seed, "reward": self.reward, "length": self.length, "utilization": self.utilization,
-                "placed": self.placed, "end_reason": self.end_reason, "truncated": self.truncated}
+                "placed": self.placed, "end_reason": self.end_reason, "truncated": self.truncated,
+                **({"transport": self.transport} if self.transport else {})}
 
 
 def run_episode(env_or_scenario: PalletEnv | Scenario, planner: Planner, seed: int, mask: str = "heuristic",
@@ -60,4 +62,4 @@ def run_episode(env_or_scenario: PalletEnv | Scenario, planner: Planner, seed: i
                         row["verdict"] or {"stable": False, "reason": last.end})
     end = None if episode.end_reason == "truncated" else episode.end_reason
     return EpisodeStats(seed, episode.reward, episode.length, episode.utilization, episode.placed, end,
-                        episode.truncated, target.frames, ending)
+                        episode.truncated, target.frames, ending, episode.transport)
