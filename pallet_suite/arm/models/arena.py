@@ -14,7 +14,11 @@ from robosuite.utils.mjcf_utils import xml_path_completion
 
 from pallet_suite.physics.scene import PALLET_FRICTION, PALLET_RGBA, PALLET_TOP_FRICTION, friction_attr
 
-CAMERA_EYE = np.array([1.9, -1.3, 2.0])   # "cellview": behind the pallet's far corner, above the robot
+# "cellview", the default camera of `--video` and `pallet replay`: beyond the pallet's (+x, -y) corner, looking
+# down about 50 deg at a point above the pallet top, a fifth of the way to the buffer: the pile's whole volume
+# spans 45 % of a 4:3 frame's width (the camera before this one: 36 %), the arm and the infeed table behind it.
+CAMERA_OFFSET = np.array([0.8, -0.8, 1.8])   # m, from the centre of the pallet's top face
+CAMERA_AIM = (0.2, 0.3)                      # share of the way to the buffer slots; height above the top (m)
 
 
 def look_at_xyaxes(pos, target) -> np.ndarray:
@@ -51,10 +55,13 @@ class PalletArena(Arena):
         self.worldbody.append(ET.Element("geom", name="pallet", type="box", size=_vec(half), pos=_vec(centre),
                                          friction=friction_attr(pallet_friction), priority="1", rgba=PALLET_RGBA,
                                          group="1"))
-        # A camera that sees the robot, the pallet and the buffer tables ("cellview").
-        focus = (centre + self.slot_positions.mean(axis=0)) / 2 + [0.0, 0.0, 0.3]
-        self.worldbody.append(ET.Element("camera", name="cellview", mode="fixed", pos=_vec(CAMERA_EYE),
-                                         xyaxes=_vec(look_at_xyaxes(CAMERA_EYE, focus))))
+        # A camera that frames the pallet and its pile, with the robot and the buffer tables ("cellview").
+        top = np.array([*centre[:2], self.pallet_origin[2]])
+        share, lift = CAMERA_AIM
+        focus = (1 - share) * top + share * self.slot_positions.mean(axis=0) + [0.0, 0.0, lift]
+        eye = top + CAMERA_OFFSET
+        self.worldbody.append(ET.Element("camera", name="cellview", mode="fixed", pos=_vec(eye),
+                                         xyaxes=_vec(look_at_xyaxes(eye, focus))))
         for k, slot in enumerate(self.slot_positions):
             self.worldbody.append(ET.Element("geom", name=f"buffer_table{k}", type="box",
                                              size=_vec([table_half_size, table_half_size, slot[2] / 2]),
