@@ -86,7 +86,10 @@ def execution_noise_option(func: Callable) -> Callable:
 def planner_options(func: Callable) -> Callable:
     """Adds --planner NAME and --checkpoint NAME|DIR (exclusive); see `resolve_planner`."""
     func = click.option("--checkpoint", type=Bundled("checkpoints"), default=None,
-                        help="Trained planner: a checkpoint folder or a bundled one by name (`pallet assets`).")(func)
+                        help="Trained planner: a checkpoint folder or a bundled one by name (`pallet assets`). A "
+                             "per-cell planner takes any boxes on any grid, buffer and orientations within those it "
+                             "was trained on: paper up to 25x25x20 cells, buffer 5, all orientations; real up to "
+                             "24x24x20 cells, buffer 1, about z only.")(func)
     return click.option("--planner", "planner_name", default=None,
                         help="Planner without learning: random, dbl, heightmap-min, greedy, ...")(func)
 

@@ -91,7 +91,7 @@ def test_paper_policy_runs_load_and_verify_needs_a_cell_policy(tmp_path, quick):
 
 def test_verification_plays_a_checked_candidate(run_dir, quick):
     planner = PolicyPlanner.load(run_dir, scenario=quick, verify=3)
-    assert planner.name == "policy+verify3"
+    assert planner.name == "learned+verify3"
     episode = run_episode(quick, planner, seed=2, mask="heuristic")
     assert episode.length >= 1
 
@@ -198,3 +198,17 @@ def test_eval_refuses_a_taller_pallet_in_one_line_with_exit_2(tmp_path):
     result = CliRunner().invoke(main, ["eval", "--scenario", str(tall), "--checkpoint", "paper", "--episodes", "1"])
     assert result.exit_code == 2, result.output
     assert result.output.strip().count("\n") == 0 and "25x25x24 grid" in result.output
+
+
+def test_eval_help_states_the_range_each_bundled_planner_serves():
+    from click.testing import CliRunner
+
+    from pallet_suite.cli import main
+    from pallet_suite.resources import asset
+    from pallet_suite.train.checkpoint import read_json
+
+    text = " ".join(CliRunner().invoke(main, ["eval", "--help"]).output.split())
+    for name in ("paper", "real"):
+        trained = RunConfig.from_dict(read_json(asset("checkpoints", name, "config.json"))).load_scenario()
+        grid = "x".join(map(str, trained.grid_shape))
+        assert f"{name} up to {grid} cells, buffer {trained.buffer_size}," in text
