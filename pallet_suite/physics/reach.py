@@ -34,10 +34,13 @@ loads 6.6 / 17.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.scene import GRAVITY, box_physics
+from pallet_suite.scenario import Scenario
 
 REACHES = ("load", "crush", "support")
 REACH = 0.05  # a share of the new weight under this fraction of a box's crush capacity leaves the box fixed
@@ -94,6 +97,17 @@ def _hand_down(areas: np.ndarray, weights: np.ndarray, heights: np.ndarray) -> n
     return load
 
 
+@functools.lru_cache(maxsize=8)
+def _pile_physics(scenario: Scenario, placed: tuple[PlacedBox, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(crush capacity, weight) in newtons of each box of a pile: the same for every candidate judged on it,
+    so a label map (hundreds of candidates on one pile) builds them once, not per candidate (read only)."""
+    phys = [box_physics(scenario, b.box, b.orientation) for b in placed]
+    capacity = np.array([p.crush_capacity_n for p in phys], dtype=np.float64).reshape(len(placed))
+    weight = np.array([p.mass * GRAVITY for p in phys], dtype=np.float64).reshape(len(placed))
+    capacity.flags.writeable = weight.flags.writeable = False
+    return capacity, weight
+
+
 def _loaded(state: PalletState, placed: PlacedBox, cells: np.ndarray, extents: np.ndarray, areas: np.ndarray,
             carries: np.ndarray, supporters: np.ndarray, top_load: np.ndarray | None) -> np.ndarray:
     """bool[n]: boxes under `placed` whose share of its weight reaches REACH of their crush capacity and,
@@ -101,14 +115,12 @@ def _loaded(state: PalletState, placed: PlacedBox, cells: np.ndarray, extents: n
     not fully supported (they may rock or tip)."""
     n = len(state.placed)
     below = _closure_down(carries, supporters)
-    capacity = np.array([box_physics(state.scenario, b.box, b.orientation).crush_capacity_n
-                         for b in state.placed]).reshape(n)
+    capacity, pile = _pile_physics(state.scenario, tuple(state.placed))
     weight = np.zeros(n + 1)
     weight[n] = box_physics(state.scenario, placed.box, placed.orientation).mass * GRAVITY
     share = _hand_down(areas, weight, cells[:, 2])[:n]
     loaded = below & (share >= REACH * capacity)
     if top_load is not None:
-        pile = np.array([box_physics(state.scenario, b.box, b.orientation).mass * GRAVITY for b in state.placed])
         dead = top_load if np.isfinite(top_load).all() else _hand_down(areas, np.append(pile, 0.0), cells[:, 2])[:n]
         footprint = extents[:n, 0] * extents[:n, 1]
         resting = (cells[:n, 2] == 0) | (areas[:n, :n].sum(axis=1) >= footprint)
