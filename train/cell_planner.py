@@ -34,7 +34,7 @@ REACHABLE_POOL = 32  # ranked placements the robot's reach may filter, best firs
 class CellPolicyPlanner(Planner):
     """A trained per-cell policy with its run's mask; `verify` > 0 adds the physics check of its best K."""
 
-    name = "policy"
+    name = "learned"  # what the CLI, pictures and docs call it: the learned planner
 
     def __init__(self, policy: CellPolicy, scenario: Scenario, mask: MaskProvider | None, verify: int = 0,
                  samples: int = 2, seed: int = 0, trained: Scenario | None = None) -> None:
@@ -48,7 +48,7 @@ class CellPolicyPlanner(Planner):
         self.fits = CellObserver(scenario, None, trained)  # every cell where the box fits: the rescue's candidates
         self.oracle = StabilityOracle(scenario)
         if verify:
-            self.name = f"policy+verify{verify}"
+            self.name = f"learned+verify{verify}"
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:

@@ -76,7 +76,7 @@ def eval_mask_name(mask: str) -> str:
 class PolicyPlanner(Planner):
     """A trained PPO / MaskablePPO policy plus its run's mask, selection and placement rules."""
 
-    name = "policy"
+    name = "learned"  # what the CLI, pictures and docs call it: the learned planner
 
     def __init__(self, model, scenario: Scenario, mask: MaskProvider, selection: str = "policy",
                  placement: str = "policy", masking: str = "project", seed: int = 0) -> None:
