@@ -14,8 +14,8 @@ plans:
   hard_on_soft: "paper: a hard 6 in cube on a soft one; the soft top gives way (unstable: sink)"
   real_three: "real: three cartons, two side by side and one stacked on the first; the pile holds"
 checkpoints:
-  paper: "the learned planner for the paper scenario (per-cell policy, online learned mask, greedy warm start)"
-  real: "the learned planner for the real scenario (per-cell policy, online learned mask, greedy warm start)"
+  paper: "the learned planner for the paper scenario (per-cell policy, online learned mask, greedy warm start); serves any boxes up to 25x25x20 cells, buffer 5, all orientations"
+  real: "the learned planner for the real scenario (per-cell policy, online learned mask, greedy warm start); serves any boxes up to 24x24x20 cells, buffer 1, about z only"
 calibrations:
   cell: "the real cell: UR5e, suction tool, camera, drives described by the bundled CiA 402 EDS; the default"
   cell_nd402: "the same cell on six third-party standard CiA 402 drives (ND-402, mandatory objects only)"

@@ -200,9 +200,10 @@ def test_eval_refuses_a_taller_pallet_in_one_line_with_exit_2(tmp_path):
     assert result.output.strip().count("\n") == 0 and "25x25x24 grid" in result.output
 
 
-def test_eval_help_states_the_range_each_bundled_planner_serves():
+def test_eval_help_and_the_asset_catalog_state_the_range_each_bundled_planner_serves():
     from click.testing import CliRunner
 
+    from pallet_suite.bundled import descriptions
     from pallet_suite.cli import main
     from pallet_suite.resources import asset
     from pallet_suite.train.checkpoint import read_json
@@ -212,3 +213,4 @@ def test_eval_help_states_the_range_each_bundled_planner_serves():
         trained = RunConfig.from_dict(read_json(asset("checkpoints", name, "config.json"))).load_scenario()
         grid = "x".join(map(str, trained.grid_shape))
         assert f"{name} up to {grid} cells, buffer {trained.buffer_size}," in text
+        assert f"up to {grid} cells, buffer {trained.buffer_size}," in descriptions()["checkpoints"][name]
