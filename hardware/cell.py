@@ -14,13 +14,14 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from pallet_suite.hardware.can.arm import ArmDriver
+from pallet_suite.hardware.can import sdo
+from pallet_suite.hardware.can.arm import MANDATORY, ArmDriver
 from pallet_suite.hardware.can.bus import BusConfig, CanLink
-from pallet_suite.hardware.can.suction import SuctionGripper
+from pallet_suite.hardware.can.suction import GRIPPER_OBJECTS, SuctionGripper
 from pallet_suite.hardware.can.verify import StopReport, verify_drives
 from pallet_suite.hardware.errors import BusError, SafetyStop
 from pallet_suite.motion.arm_model import ArmModel
-from pallet_suite.hardware.motion.calibration import Calibration
+from pallet_suite.hardware.motion.calibration import Calibration, CanLayout
 from pallet_suite.hardware.safety import TargetGuard, Watchdog
 from pallet_suite.hardware.sim.arm import SimulatedArm
 
@@ -93,19 +94,24 @@ class Cell:
         self.close()
 
 
+def check_object_dictionaries(layout: CanLayout) -> None:
+    """BusError (one line naming the node and the file) unless every drive's and the suction node's EDS/DCF
+    reads and holds the objects the controller uses: checked with the other inputs, before a run starts."""
+    for index, drive in enumerate(layout.drives):
+        sdo.load_object_dictionary(drive.eds, drive.node_id, f"drive {index + 1}", MANDATORY)
+    sdo.load_object_dictionary(layout.gripper_eds, layout.gripper_node_id, "suction I/O node", GRIPPER_OBJECTS)
+
+
 def open_cell(calibration: Calibration, arm: ArmModel, bus: BusConfig, dry_run: bool,
               can_log: str | None = None, start: np.ndarray | None = None) -> Cell:
-    """Open the bus, (dry run) power the simulated arm at `start` (default home), and enable every drive."""
+    """Open the bus, read every node's object dictionary, (dry run) power the simulated arm at `start`
+    (default home), and enable every drive.
+
+    The dictionaries are read (and checked for the objects the controller uses) before the simulated
+    nodes, which speak the same files, are made: a damaged EDS is one BusError line naming it.
+    """
     layout = calibration.can
-    sim = SimulatedArm(arm, calibration.home if start is None else start, bus.channel, layout) if dry_run else None
-    try:
-        link = CanLink(bus, can_log)
-    except BusError:
-        if sim is not None:
-            sim.close()
-        raise
-    if sim is not None:
-        sim.start()
+    link = CanLink(bus, can_log)
     guard = TargetGuard(arm.joint_names, calibration.joint_limits, layout.clamp_margin, arm, calibration.workspace)
     try:
         driver = ArmDriver(link.network, arm.joint_names, layout, guard, calibration.max_joint_speed,
@@ -115,9 +121,14 @@ def open_cell(calibration: Calibration, arm: ArmModel, bus: BusConfig, dry_run: 
                                  layout.heartbeat_period)
     except BusError:
         link.close()
-        if sim is not None:
-            sim.close()
         raise
+    try:
+        sim = SimulatedArm(arm, calibration.home if start is None else start, bus.channel, layout) if dry_run else None
+    except BaseException:
+        link.close()
+        raise
+    if sim is not None:
+        sim.start()
     driver.on_halt.append(gripper.valve_off)
     driver.monitors.append(link.controller.check)  # a bus-off stops the arm even when no send fails in it
     cell = Cell(link, driver, gripper, sim)

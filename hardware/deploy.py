@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Sequence
 
 from pallet_suite.hardware.can.bus import check_log_path, resolve_bus
+from pallet_suite.hardware.cell import check_object_dictionaries
 from pallet_suite.hardware.errors import CameraError, HardwareError
 from pallet_suite.hardware.motion.calibration import Calibration, load_calibration
 from pallet_suite.hardware.sim.faults import CAMERA_KINDS, FaultPlan
@@ -51,6 +52,7 @@ def check_inputs(scenario: Scenario, camera: str, dry_run: bool, can_log: str | 
         raise HardwareError(f"fault '{fault.kind}' is injected into the synthetic camera: use --camera synthetic")
     if can_log is not None:
         check_log_path(can_log)
+    check_object_dictionaries(calibration.can)
 
 
 def run_hardware_deploy(scenario: Scenario, planner: Planner, camera: str, dry_run: bool, can_log: str | None,

@@ -89,15 +89,16 @@ class Demonstrations:
 
     @classmethod
     def load(cls, path: str | Path, scenario: Scenario) -> "Demonstrations":
-        import json
+        from pallet_suite.json_files import parse_json
 
         path = Path(path)
         try:
             with np.load(path, allow_pickle=False) as data:
-                meta = json.loads(str(data["meta"]))
+                text = str(data["meta"])
                 parts = [data[k] for k in ("cells", "rows", "allowed", "actions")]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise CheckpointError(f"{path}: not a demonstrations file ({exc})") from None
+        meta = parse_json(text, CheckpointError, f"{path}: the demonstrations' meta")
         if not isinstance(meta, dict) or meta.get("format") != FORMAT:
             raise CheckpointError(f"{path}: not a demonstrations file (format {meta!r})")
         if meta.get("scenario", {}).get("pallet") != scenario.to_dict()["pallet"]:

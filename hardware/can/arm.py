@@ -43,7 +43,8 @@ POSITION_WINDOW_RAD = 2e-4  # target reached within this (0x6067 where the drive
 TPDO_PERIOD_MS = 10
 DEVICE_PROFILE_402 = 0x0192
 # The objects a CiA 402 drive in profile position mode must have (CiA 301 + CiA 402), with the name errors use.
-MANDATORY = {0x1000: "device type", 0x1001: "error register", 0x1400: "RPDO1 communication",
+MANDATORY = {0x1000: "device type", 0x1001: "error register", 0x1017: "producer heartbeat time",
+             0x1400: "RPDO1 communication",
              0x1600: "RPDO1 mapping", 0x1800: "TPDO1 communication", 0x1A00: "TPDO1 mapping",
              0x6040: "controlword", 0x6041: "statusword", 0x6060: "modes of operation",
              0x6061: "modes of operation display", 0x6064: "position actual value", 0x607A: "target position",
@@ -79,11 +80,7 @@ class ArmDriver:
         self._heartbeat: canopen.network.PeriodicMessageTask | None = None
         self._last_check: float | None = None
         for name, drive in zip(joint_names, layout.drives):
-            od = sdo.load_object_dictionary(drive.eds, drive.node_id, f"drive '{name}'")
-            missing = [f"0x{index:04X} ({what})" for index, what in MANDATORY.items() if index not in od]
-            if missing:
-                raise BusError(f"{sdo.where(f'drive {name!r}', drive.node_id)}: its object dictionary "
-                               f"{drive.eds.name} lacks the mandatory CiA 402 object {', '.join(missing)}")
+            od = sdo.load_object_dictionary(drive.eds, drive.node_id, f"drive '{name}'", MANDATORY)
             node = BaseNode402(drive.node_id, od)
             network.add_node(node)
             node.emcy.add_callback(lambda error, joint=name: None if c.is_error_reset(error.code)

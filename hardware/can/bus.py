@@ -10,7 +10,6 @@ canopen would then see its own RPDOs, take them as periodic and stop transmittin
 """
 from __future__ import annotations
 
-import json
 import os
 import threading
 import time
@@ -23,6 +22,7 @@ import canopen
 
 from pallet_suite.hardware.can.controller import CAN_ERR_BUSOFF, CAN_ERR_RESTARTED, ControllerWatch
 from pallet_suite.hardware.errors import BusError
+from pallet_suite.json_files import parse_json
 
 LOG_SUFFIXES = (".log", ".asc", ".blf")
 DRY_RUN_INTERFACE, DRY_RUN_CHANNEL = "virtual", "pallet0"
@@ -42,6 +42,17 @@ class BusConfig:
         return f"{self.interface}:{self.channel}"
 
 
+def can_config() -> dict:
+    """The CAN_CONFIG environment variable's settings (python-can reads it as a JSON object); BusError in one
+    line if it is not JSON within the bounds every JSON read has, or not an object ({} when unset)."""
+    text = os.environ.get("CAN_CONFIG") or "{}"
+    settings = parse_json(text, BusError, "CAN_CONFIG environment variable")
+    if not isinstance(settings, dict):
+        raise BusError(f"CAN_CONFIG environment variable: must be a JSON object of python-can settings "
+                       f"(e.g. {{\"interface\": \"socketcan\"}}), got {type(settings).__name__}")
+    return settings
+
+
 def interface_source(interface: str | None) -> str:
     """Which of python-can's configuration sources gave the interface, in python-can's own order of precedence.
 
@@ -54,7 +65,7 @@ def interface_source(interface: str | None) -> str:
         return "can.rc"
     if os.environ.get("CAN_INTERFACE"):
         return "CAN_INTERFACE environment variable"
-    settings = json.loads(os.environ.get("CAN_CONFIG") or "{}")
+    settings = can_config()
     if settings.get("interface") or settings.get("bustype"):
         return "CAN_CONFIG environment variable"
     for path in reversed(can.util.CONFIG_FILES):
@@ -72,6 +83,7 @@ def resolve_bus(interface: str | None, channel: str | None, bitrate: int | None,
     other interface (naming where that interface came from) instead of silently ignoring it.
     """
     given = {key: value for key, value in (("interface", interface), ("channel", channel)) if value is not None}
+    can_config()  # python-can's own reading fails with a traceback on a CAN_CONFIG that is not an object
     try:
         config = can.util.load_config(config=given)
         source = interface_source(interface)
@@ -95,9 +107,20 @@ def resolve_bus(interface: str | None, channel: str | None, bitrate: int | None,
 
 
 def check_log_path(path: str) -> None:
-    """BusError unless `path` has a suffix python-can can write frames to here."""
-    if Path(path).suffix.lower() not in LOG_SUFFIXES:
+    """BusError unless `path` has a suffix python-can can write frames to here, and is not a folder, and the
+    nearest existing folder above it is one this process may write in (the missing ones are created)."""
+    log = Path(path)
+    if log.suffix.lower() not in LOG_SUFFIXES:
         raise BusError(f"CAN log must be .log (candump), .asc or .blf, got {path}")
+    if log.is_dir():
+        raise BusError(f"CAN log {path} is a folder, not a file")
+    ancestor = log.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise BusError(f"CAN log {path}: {ancestor} is not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK) or (log.exists() and not os.access(log, os.W_OK)):
+        raise BusError(f"CAN log {path}: cannot write it (permission denied)")
 
 
 def send_persistently(send: Callable[[], None], within: float = BUS_OFF_RECOVERY_S) -> bool:
@@ -201,7 +224,11 @@ class CanLink:
         self.logger: FrameLog | None = None
         if log_path is not None:
             check_log_path(log_path)
-            self.logger = FrameLog(log_path)
+            Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+            try:
+                self.logger = FrameLog(log_path)
+            except OSError as exc:
+                raise BusError(f"CAN log {log_path}: cannot write it ({exc.strerror or exc})") from None
             self.network.listeners.append(self.logger)
             self.network.frame_logger = self.logger
             self.network.log_channel = bus.channel

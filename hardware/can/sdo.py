@@ -23,12 +23,20 @@ def object_name(index: int, subindex: int) -> str:
     return f"0x{index:04X}:{subindex:02X}"
 
 
-def load_object_dictionary(path: Path, node_id: int, device: str) -> ObjectDictionary:
-    """The node's object dictionary from its EDS or DCF; BusError naming the file when it cannot be read."""
+def load_object_dictionary(path: Path, node_id: int, device: str,
+                           required: dict[int, str] | None = None) -> ObjectDictionary:
+    """The node's object dictionary from its EDS or DCF; BusError naming the file when it cannot be read
+    (not text, not an EDS) or lacks one of the `required` objects (index -> what it is)."""
     try:
-        return canopen.import_od(str(path), node_id)
-    except (OSError, ObjectDictionaryError, ValueError, KeyError) as exc:
-        raise BusError(f"{where(device, node_id)}: cannot read object dictionary {path}: {exc}") from None
+        od = canopen.import_od(str(path), node_id)
+    except (OSError, ObjectDictionaryError, ValueError, KeyError) as exc:  # UnicodeDecodeError is a ValueError
+        detail = " ".join(str(exc).split())[:160]
+        raise BusError(f"{where(device, node_id)}: cannot read object dictionary {path}: {detail}") from None
+    missing = [f"0x{index:04X} ({what})" for index, what in (required or {}).items() if index not in od]
+    if missing:
+        raise BusError(f"{where(device, node_id)}: its object dictionary {Path(path).name} lacks the mandatory "
+                       f"object {', '.join(missing)}")
+    return od
 
 
 def _answer(exc: SdoError) -> str:

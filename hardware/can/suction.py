@@ -21,6 +21,10 @@ from pallet_suite.hardware.errors import BusError, SafetyStop
 from pallet_suite.hardware.safety import Watchdog
 
 VACUUM_BIT = 0x01
+# The objects the controller uses on the I/O node (CiA 301 and CiA 401 digital inputs/outputs).
+GRIPPER_OBJECTS = {0x1000: "device type", 0x1001: "error register", 0x1017: "producer heartbeat time",
+                   0x1400: "RPDO1 communication", 0x1600: "RPDO1 mapping", 0x1800: "TPDO1 communication",
+                   0x1A00: "TPDO1 mapping", 0x6000: "digital inputs", 0x6200: "digital outputs"}
 
 
 class SuctionGripper:
@@ -30,7 +34,8 @@ class SuctionGripper:
     def __init__(self, network: canopen.Network, node_id: int, eds: Path,
                  interlock: Callable[[], SafetyStop | None], watchdog: Watchdog, heartbeat_period: float,
                  timeout: float = 0.5) -> None:
-        self.node = canopen.RemoteNode(node_id, str(eds))
+        self.node = canopen.RemoteNode(node_id, sdo.load_object_dictionary(eds, node_id, "suction I/O node",
+                                                                            GRIPPER_OBJECTS))
         network.add_node(self.node)
         self.interlock = interlock
         self.watchdog = watchdog

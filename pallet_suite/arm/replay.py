@@ -8,14 +8,28 @@ steps the env with the recorded actions, comparing each resulting state with the
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 
 from pallet_suite.arm.deploy import VideoRecorder, VideoSettings
 from pallet_suite.arm.quiet import import_robosuite
 from pallet_suite.errors import PalletError
+from pallet_suite.json_files import parse_json
+
+
+def _check_model(path: Path, name: str, model: object) -> None:
+    """PalletError unless a demo's model_file is MJCF text: XML whose root is <mujoco> (robosuite's editor and
+    MuJoCo would fail on anything else with a parser's traceback)."""
+    if not isinstance(model, (str, bytes)):
+        raise PalletError(f"{path}: {name}'s model_file must be MJCF text, got {type(model).__name__}")
+    try:
+        root = ElementTree.fromstring(model)
+    except ElementTree.ParseError as exc:
+        raise PalletError(f"{path}: {name}'s model_file is not valid XML ({exc})") from None
+    if root.tag != "mujoco":
+        raise PalletError(f"{path}: {name}'s model_file is not an MJCF model (root <{root.tag}>, expected <mujoco>)")
 
 
 def _check_demo_file(path: Path, f) -> tuple[dict, list[str]]:
@@ -27,10 +41,10 @@ def _check_demo_file(path: Path, f) -> tuple[dict, list[str]]:
         raise PalletError(f"{path}: not a robosuite demo file (no data group with an env attribute)")
     if "env_info" not in data.attrs:
         raise PalletError(f"{path}: data has no env_info attribute (the JSON that rebuilds the env)")
-    try:
-        info = json.loads(data.attrs["env_info"])
-    except (TypeError, ValueError) as exc:
-        raise PalletError(f"{path}: env_info is not JSON ({exc})") from None
+    text = data.attrs["env_info"]
+    if not isinstance(text, (str, bytes)):
+        raise PalletError(f"{path}: env_info must be JSON text, got {type(text).__name__}")
+    info = parse_json(text, PalletError, f"{path}: env_info")
     if not isinstance(info, dict):
         raise PalletError(f"{path}: env_info must be a JSON object, got {type(info).__name__}")
     names = [k for k in data.keys() if k.startswith("demo_") and k[5:].isdigit()]
@@ -44,6 +58,7 @@ def _check_demo_file(path: Path, f) -> tuple[dict, list[str]]:
             raise PalletError(f"{path}: {name} has no {' or '.join(missing)}")
         if len(group["states"]) == 0:
             raise PalletError(f"{path}: {name} has no recorded states")
+        _check_model(path, name, group.attrs["model_file"])
     return info, sorted(names, key=lambda k: int(k[5:]))
 
 

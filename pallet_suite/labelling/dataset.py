@@ -29,6 +29,7 @@ from pallet_suite.atomic import atomic_write
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
 from pallet_suite.folder_lock import claim_folder, refuse_links
+from pallet_suite.json_files import parse_json
 from pallet_suite.labelling.states import Query
 from pallet_suite.pallet import POSE_WIDTH, PalletState, PlacedBox
 from pallet_suite.scenario import Scenario, parse_scenario
@@ -209,8 +210,8 @@ def _stored_scenario(path: Path, arrays: dict[str, np.ndarray]) -> Scenario:
     if not 1 <= version <= FORMAT_VERSION:
         raise DatasetError(f"{path}: label shard format {version}, this version reads 1 to {FORMAT_VERSION}")
     try:
-        return parse_scenario(json.loads(str(arrays["scenario"])), source=str(path))
-    except (ValueError, RecursionError) as exc:
+        return parse_scenario(parse_json(str(arrays["scenario"]), DatasetError, "JSON"), source=str(path))
+    except ValueError as exc:  # DatasetError past a JSON bound, ScenarioError
         raise DatasetError(f"{path}: the shard's scenario is invalid ({' '.join(str(exc).split())[:200]})") from None
 
 

@@ -33,12 +33,14 @@ HARDWARE = ["deploy", "--target", "hardware", "--dry-run", "--planner", "dbl"]
 @dataclass(frozen=True)
 class Row:
     """A refused input of class `kind`: `argv(folder)` writes it under `folder` and returns the arguments;
-    `outputs` are paths (relative to the folder) the command was asked to write, which must not appear."""
+    `outputs` are paths (relative to the folder) the command was asked to write, which must not appear;
+    `env` are environment variables the command runs with."""
 
     kind: str
     name: str
     argv: Callable[[Path], list[str]]
     outputs: tuple[str, ...] = ()
+    env: tuple[tuple[str, str], ...] = ()
 
 
 def quick_text(old: str, new: str) -> str:
@@ -57,6 +59,54 @@ def calibration(folder: Path, old: str, new: str) -> list[str]:
     text = CELL.read_text()
     assert old in text, old
     return [*HARDWARE, "--calibration", write(folder, "cal.yaml", text.replace(old, new))]
+
+
+def node_eds(folder: Path, content: bytes, node: str = "drive") -> list[str]:
+    """The hardware dry run with every drive's (or the suction node's) EDS replaced by a file of `content`."""
+    eds = write(folder, "node.eds", content)
+    if node == "drive":
+        return [*calibration(folder, "eds: null                    # EDS", f"eds: {eds}  # EDS"), "--camera", "synthetic"]
+    return [*calibration(folder, "gripper: {node_id: 16, eds: null}", f"gripper: {{node_id: 16, eds: {eds}}}"),
+            "--camera", "synthetic"]
+
+
+def demo_model(folder: Path, model: str) -> list[str]:
+    """`pallet replay` of a robosuite-layout demo file whose one demo's model_file is `model`."""
+    import h5py
+    import numpy as np
+
+    path = folder / "demo.hdf5"
+    with h5py.File(path, "w") as f:
+        data = f.create_group("data")
+        data.attrs.update(env="Palletize", env_info=json.dumps({"robots": "UR5e", "preset": "quick"}))
+        demo = data.create_group("demo_1")
+        demo.attrs["model_file"] = model
+        demo.create_dataset("states", data=np.zeros((2, 3)))
+        demo.create_dataset("actions", data=np.zeros((1, 7)))
+    return ["replay", str(path)]
+
+
+def deep_shard(folder: Path) -> list[str]:
+    """`pallet label` of a shard whose stored scenario is JSON nested 20,000 deep."""
+    import numpy as np
+
+    shard = Path(label_shard(folder, "none")) / "shard-00000.npz"
+    with np.load(shard) as stored:
+        arrays = {k: stored[k] for k in stored.files}
+    arrays["scenario"] = np.array("[" * 20000 + "]" * 20000)
+    np.savez(shard, **arrays)
+    return ["label", str(shard), str(folder / "out")]
+
+
+def deep_demonstrations(folder: Path) -> list[str]:
+    """`pallet train` warm-started from a demonstrations file whose meta is JSON nested 20,000 deep."""
+    import numpy as np
+
+    path = folder / "demos.npz"
+    np.savez(path, cells=np.zeros(1), rows=np.zeros(1), allowed=np.zeros(1), actions=np.zeros(1),
+             meta=np.array("[" * 20000 + "]" * 20000))
+    return ["train", "--preset", "quick", "--steps", "8", "--envs", "1", "--warm-start", "greedy",
+            "--demonstrations", str(path), "--out", str(folder / "run")]
 
 
 def box_plan(folder: Path, **box) -> str:
@@ -188,6 +238,11 @@ ROWS = [
         d, "home: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]", "home: 0.0")),
     Row("absurd", "seven joints", lambda d: calibration(
         d, "home: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]", "home: [0, 0, 0, 0, 0, 0, 0]")),
+    Row("absurd", "five joints", lambda d: calibration(
+        d, "home: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]", "home: [0, 0, 0, 0, 0]")),
+    Row("absurd", "--can-log inside a file", lambda d: [*HARDWARE, "--camera", "synthetic", "--can-log",
+                                                        write(d, "file", "x") + "/x.log"]),
+    Row("absurd", "CAN_CONFIG a JSON list", lambda d: [*HARDWARE, "--camera", "synthetic"], env=(("CAN_CONFIG", "[1]"),)),
     Row("absurd", "tag id 10**6", lambda d: [*HARDWARE, "--tags", write(
         d, "tags.yaml", (asset("tags") / "registry.yaml").read_text().replace("  0: {", "  1000000: {"))]),
     Row("absurd", "state.json timesteps 1e18", lambda d: run_with(d, {"state.json": {
@@ -196,6 +251,10 @@ ROWS = [
         "timesteps": 8, "episodes": -5, "updates": 1}})),
     Row("absurd", "mask.json best_iou 'NaN'", lambda d: masked(d, mask_checkpoint(d, best_iou="NaN"))),
     # ---- bomb: aliases, nesting and endless digits are refused before they cost memory or time ---------
+    Row("bomb", "CAN_CONFIG nested 20,000 deep", lambda d: [*HARDWARE, "--camera", "synthetic"],
+        env=(("CAN_CONFIG", "[" * 20000 + "]" * 20000),)),
+    Row("bomb", "label shard scenario nested 20,000 deep", deep_shard, ("out",)),
+    Row("bomb", "demonstrations meta nested 20,000 deep", deep_demonstrations, ("run",)),
     Row("bomb", "YAML alias bomb in a scenario", lambda d: ["simulate", scenario_plan(d, BOMB + QUICK.read_text())]),
     Row("bomb", "YAML alias in buffer_size", lambda d: ["simulate", quick_plan(
         d, "buffer_size: 2", "size: &n 2\nbuffer_size: *n")]),
@@ -230,6 +289,11 @@ ROWS = [
     Row("damaged", "resume: state.json binary", lambda d: run_with(d, {"state.json": b"\x00\x01\x02"})),
     Row("damaged", "resume: episodes.csv binary", lambda d: run_with(d, {"episodes.csv": b"\xff\xfe\x00\x01"})),
     Row("damaged", "resume: updates.csv binary", lambda d: run_with(d, {"updates.csv": b"timesteps\n\xff\xfe\n"})),
+    Row("damaged", "drive EDS of random bytes", lambda d: node_eds(d, bytes(range(256)) * 16)),
+    Row("damaged", "drive EDS without objects", lambda d: node_eds(d, b"[FileInfo]\nFileName=node.eds\n")),
+    Row("damaged", "suction node EDS of random bytes", lambda d: node_eds(d, bytes(range(256)) * 16, "gripper")),
+    Row("damaged", "replay model_file malformed XML", lambda d: demo_model(d, "<mujoco><worldbody>")),
+    Row("damaged", "replay model_file not MJCF", lambda d: demo_model(d, "<html/>")),
     # ---- damaged folder: a link out of a run or label folder is refused, not followed; one writer -----------
     Row("damaged", "resume: .lock a link out of the run", lambda d: linked_run(d, ".lock")),
     Row("damaged", "resume: tb/ a link out of the run", lambda d: linked_run(d, "tb")),
@@ -264,7 +328,7 @@ def snapshot(folder: Path) -> dict[str, tuple[int, int]]:
 def test_refused_with_one_line_exit_2_and_nothing_written(row: Row, tmp_path: Path) -> None:
     argv = [str(a) for a in row.argv(tmp_path)]
     before = snapshot(tmp_path)
-    result = CliRunner().invoke(main, argv)
+    result = CliRunner(env=dict(row.env)).invoke(main, argv)
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert result.exit_code == 2, f"exit {result.exit_code}: {result.output[-600:]}"
     assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr

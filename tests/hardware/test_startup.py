@@ -75,7 +75,7 @@ def test_an_eds_without_a_mandatory_object_is_refused_before_any_traffic(tmp_pat
     with pytest.raises(BusError) as exc:
         open_cell(calibration, arm, _bus(channel), dry_run=False)
     assert _one_line(exc) == ("drive 'shoulder_pan_joint' (node 1): its object dictionary no_statusword.eds lacks "
-                              "the mandatory CiA 402 object 0x6041 (statusword)")
+                              "the mandatory object 0x6041 (statusword)")
 
 
 def test_a_device_that_is_not_a_cia_402_drive_is_refused(tmp_path, arm, channel):

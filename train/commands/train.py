@@ -67,6 +67,10 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     from pallet_suite.train.warm_start import WarmStartConfig
 
     output_folder(out, "--out")
+    if demonstrations is not None:  # read before the run folder is made: a damaged file leaves nothing behind
+        from pallet_suite.train.warm_start import Demonstrations
+
+        Demonstrations.load(demonstrations, scenario)
     source = click.get_current_context().get_parameter_source("critic")
     if policy != "cells" and source is click.core.ParameterSource.COMMANDLINE:
         raise PalletError("--critic applies to the per-cell policy only (--policy cells)")
