@@ -20,11 +20,15 @@ from pallet_suite.scenario import Scenario
 
 
 class ObservationCodec:
-    """Observation <-> (PalletState with voxels and heightmap, buffer boxes with None for empty slots)."""
+    """Observation <-> (PalletState with voxels and heightmap, buffer boxes with None for empty slots).
 
-    def __init__(self, scenario: Scenario) -> None:
+    `reference` is the scenario whose catalog sets the density and rigidity scales (for a trained policy,
+    the one it was trained on, so another catalog's boxes are read on the scale it learnt); by default
+    `scenario` itself, as the env scales its own observation."""
+
+    def __init__(self, scenario: Scenario, reference: Scenario | None = None) -> None:
         self.scenario = scenario
-        types = scenario.box_types
+        types = (reference or scenario).box_types
         self.voxel_scale = np.array([max(b.density for b in types), max(b.rigidity for b in types)],
                                     np.float32)[:, None, None, None]
         size = max(scenario.pallet_size[0], scenario.pallet_size[1], scenario.max_height)

@@ -79,10 +79,13 @@ class PolicyPlanner(Planner):
     name = "learned"  # what the CLI, pictures and docs call it: the learned planner
 
     def __init__(self, model, scenario: Scenario, mask: MaskProvider, selection: str = "policy",
-                 placement: str = "policy", masking: str = "project", seed: int = 0) -> None:
+                 placement: str = "policy", masking: str = "project", seed: int = 0,
+                 trained: Scenario | None = None) -> None:
+        """`trained`: the scenario the policy was trained on, whose catalog sets the box scales it reads
+        (default `scenario`)."""
         self.model, self.scenario, self.mask = model, scenario, mask
         self.selection, self.placement, self.masking = selection, placement, masking
-        self.codec = ObservationCodec(scenario)
+        self.codec = ObservationCodec(scenario, trained)
         self.reset(seed)
 
     @classmethod
@@ -116,7 +119,7 @@ class PolicyPlanner(Planner):
                 raise PalletError("--verify needs a per-cell policy checkpoint (this one has the paper's policy)")
             policy = build_policy(env.observation_space, env.action_space, config.agent, config.masking, "paper")
             load_policy_weights(policy, folder)
-            planner = cls(policy, scenario, mask, config.selection, config.placement, config.masking, seed)
+            planner = cls(policy, scenario, mask, config.selection, config.placement, config.masking, seed, trained)
         planner.mask_name, planner.folder = eval_mask_name(config.mask), folder
         return planner
 
