@@ -199,33 +199,36 @@ def resolve_scenario(preset: str | None = None, scenario: Scenario | Mapping[str
                      default: str = DEFAULT_PRESET) -> Scenario:
     """The one rule by which the gym env, the robosuite task, the CLI and the labeller pick their scenario.
 
-    `preset` is a bundled scenario's name (or, as `--preset` takes it, a scenario file's path: an
-    existing file wins over a name, as for every bundled asset); `scenario` is a Scenario, a scenario
-    mapping (`Scenario.to_dict()`'s form) or a scenario file. Both given is a ScenarioError (neither
-    silently wins); neither is the `default` preset (DEFAULT_PRESET unless the entry point drives the
-    arm). An empty name or path is an error, never the default.
+    `preset` is a bundled scenario's name or a scenario file; `scenario` is a Scenario, a scenario
+    mapping (`Scenario.to_dict()`'s form), a scenario file or a bundled name. A name or path follows
+    the rule of every bundled asset (`pallet_suite.bundled`): an existing file wins, then something
+    that looks like a path (a folder in it, or a .yaml suffix) is a file, else it is a bundled name.
+    Both given is a ScenarioError (neither silently wins); neither is the `default` preset
+    (DEFAULT_PRESET unless the entry point drives the arm). An empty name is an error, never the default.
     """
     if preset is not None and scenario is not None:
         raise ScenarioError(f"give a preset or a scenario, not both (got preset {preset!r} and scenario "
                             f"{_described(scenario)})")
     if scenario is None:
-        return _preset_scenario(default if preset is None else preset)
+        return _named(default if preset is None else preset)
     if isinstance(scenario, Scenario):
         return scenario
     if isinstance(scenario, Mapping):
         return parse_scenario(dict(scenario), source="scenario mapping")
     if isinstance(scenario, (str, Path)):
-        if not str(scenario).strip():
-            raise ScenarioError("an empty scenario path (give a scenario file, or preset= a bundled name)")
-        return load_scenario(path=scenario)
-    raise ScenarioError(f"a scenario is a Scenario, a mapping or a file, got {type(scenario).__name__}")
+        return _named(scenario)
+    raise ScenarioError(f"a scenario is a Scenario, a mapping, a file or a name, got {type(scenario).__name__}")
 
 
-def _preset_scenario(preset: str) -> Scenario:
-    """The scenario `preset` names: an existing file at that path, else the bundled preset (ScenarioError if neither)."""
-    if isinstance(preset, (str, Path)) and str(preset).strip() and Path(preset).is_file():
-        return load_scenario(path=preset)
-    return load_scenario(preset=preset)
+def _named(value: str | Path) -> Scenario:
+    """The scenario a name or path names (see `resolve_scenario`); ScenarioError if it names none."""
+    if not isinstance(value, (str, Path)) or not str(value).strip():
+        raise ScenarioError(f"an empty scenario name (give a bundled name: {', '.join(preset_names())}; or a file), "
+                            f"got {value!r}")
+    path = Path(value)
+    if path.is_file() or path.name != str(value) or path.suffix in (".yaml", ".yml"):
+        return load_scenario(path=path)
+    return load_scenario(preset=str(value))
 
 
 def _described(scenario: object) -> str:

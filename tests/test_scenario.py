@@ -93,17 +93,19 @@ def test_resolver_takes_every_form_of_one_scenario(quick, tmp_path):
 
     file = asset("scenarios", "quick.yaml")
     forms = [resolve_scenario("quick"), resolve_scenario(str(file)), resolve_scenario(scenario=file),
-             resolve_scenario(scenario=quick), resolve_scenario(scenario=quick.to_dict())]
+             resolve_scenario(scenario="quick"), resolve_scenario(scenario=quick),
+             resolve_scenario(scenario=quick.to_dict())]
     assert {(s.name, s.catalog, s.grid_shape) for s in forms} == {(quick.name, quick.catalog, quick.grid_shape)}
     assert resolve_scenario(scenario=quick) is quick
 
 
 @pytest.mark.parametrize("preset, scenario, match", [
-    ("", None, "a preset is a bundled scenario's name"),
+    ("", None, "an empty scenario name"),
     ("nope", None, "unknown preset 'nope'"),
-    (None, "", "empty scenario path"),
-    (None, 3, "a scenario is a Scenario, a mapping or a file, got int"),
+    (None, " ", "an empty scenario name"),
+    (None, 3, "a scenario is a Scenario, a mapping, a file or a name, got int"),
     (None, "/nonexistent.yaml", "not found"),
+    (None, "elsewhere/paper", "not found"),  # a path that is not there is not the bundled name
 ])
 def test_resolver_refuses_empty_unknown_and_ill_typed_choices(preset, scenario, match):
     from pallet_suite.scenario import resolve_scenario

@@ -134,7 +134,7 @@ def test_scenario_choice_follows_the_one_resolver(quick):
 
     with pytest.raises(ScenarioError, match="not both"):
         PalletEnv(preset="paper", scenario=quick)  # it used to let the scenario win silently
-    with pytest.raises(ScenarioError, match="a preset is a bundled scenario's name"):
+    with pytest.raises(ScenarioError, match="an empty scenario name"):
         PalletEnv(preset="")  # it used to fall back to paper
     assert PalletEnv().scenario.name == "paper"
     assert PalletEnv(scenario=quick.to_dict()).scenario.catalog == quick.catalog
