@@ -50,3 +50,19 @@ def test_touched_sum_adds_only_the_columns_meeting_the_bottom(states):
     for x, y in [(0, 0), (5, 7), (19, 19), (10, 3)]:
         under = pallet.heightmap[x:x + 6, y:y + 6]
         assert got[x, y] == pytest.approx(values[0, x:x + 6, y:y + 6][under == under.max()].sum())
+
+
+def test_a_box_listed_twice_counts_as_often_as_listed(paper, states):
+    """Splitting a catalog entry in two changes nothing a planner reads about the boxes still to come."""
+    from pallet_suite.scenario import parse_scenario
+
+    data = paper.to_dict()
+    soft4, soft6, hard6, hard8 = data["boxes"]
+    split = parse_scenario({**data, "boxes": [soft4, soft6, {**hard6, "count": 4}, {**hard6, "count": 6}, hard8]})
+    pallet = states[1]
+    twin = pallet.copy()
+    twin.scenario = split
+    scales = BoxScales.of(paper.box_types)
+    assert StepContext.of(twin, scales) == StepContext.of(pallet, scales)
+    assert 0 < StepContext.of(pallet, scales).hard_left < 1
+    assert BoxScales.of(split.box_types) == scales
