@@ -19,7 +19,7 @@ import numpy as np
 
 from pallet_suite.pallet import POSE_WIDTH, PalletState, PlacedBox
 from pallet_suite.physics.measure import PileMeasure, up_axis
-from pallet_suite.physics.reach import affected, carried
+from pallet_suite.physics.reach import affected, split
 from pallet_suite.physics.scene import GAP_M, GRAVITY, TIMESTEP, box_body_xml, box_physics, scene_xml
 from pallet_suite.physics.world import placed_physics, release_pose
 from pallet_suite.scenario import Noise, Scenario
@@ -258,9 +258,9 @@ class StabilityOracle:
     def parts(self, state: PalletState, placed: PlacedBox) -> tuple[list[int], list[int], list[int]]:
         """(free, fixed, carried) pile indices for judging `placed`: the affected sets and, with static
         loads, the free boxes the scene replaces by their loads."""
-        top_load = self.top_load(state)
-        free, fixed = affected_sets(state, placed, self.simulate_all, self.reach, top_load)
-        return free, fixed, carried(state, placed, free, top_load) if self.static_loads else []
+        if self.simulate_all:
+            return list(range(len(state.placed))), [], []
+        return split(state, placed, self.reach, self.top_load(state), self.static_loads)
 
     def scene(self, state: PalletState, placed: PlacedBox) -> CheckScene:
         """The compiled scene judging `placed` on `state`: one of the last SCENES_KEPT if it matches."""

@@ -35,6 +35,7 @@ loads 6.6 / 17.
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -128,28 +129,64 @@ def _loaded(state: PalletState, placed: PlacedBox, cells: np.ndarray, extents: n
     return loaded
 
 
+@dataclass(frozen=True)
+class _Geometry:
+    """The pile's boxes with the new one last, as every rule reads them: contact areas and who carries whom."""
+
+    n: int
+    cells: np.ndarray
+    extents: np.ndarray
+    areas: np.ndarray
+    carries: np.ndarray     # bool[n, n]: box i rests on box j
+    supporters: np.ndarray  # bool[n]: the new box rests on it
+    near: np.ndarray        # bool[n + 1, n + 1]: touching or overlapping along every axis
+
+
+def _geometry(state: PalletState, placed: PlacedBox) -> _Geometry:
+    n = len(state.placed)
+    cells, extents = _boxes(state, placed)
+    areas = support_areas(cells, extents)
+    return _Geometry(n, cells, extents, areas, areas[:n, :n] > 0, areas[n, :n] > 0,
+                     (_overlaps(cells, extents) > -1).all(axis=2))
+
+
+def _loaded_boxes(state: PalletState, placed: PlacedBox, g: _Geometry, top_load: np.ndarray | None) -> np.ndarray:
+    return _loaded(state, placed, g.cells, g.extents, g.areas, g.carries, g.supporters, top_load)
+
+
+def _free_fixed(g: _Geometry, reach: str, loaded) -> tuple[list[int], list[int]]:
+    """(free, fixed) under `reach`; `loaded()` gives the loaded boxes (load and crush rules only)."""
+    if reach == "support":
+        free = _closure_up(g.carries, _closure_down(g.carries, g.supporters))
+    elif reach in ("load", "crush"):
+        free = _closure_up(g.carries, g.supporters | loaded())
+    else:
+        raise ValueError(f"reach must be one of {REACHES}, got {reach!r}")
+    judged = np.append(free, True)
+    fixed = ~free & g.near[:g.n][:, judged].any(axis=1)
+    return np.flatnonzero(free).tolist(), np.flatnonzero(fixed).tolist()
+
+
+def _carried(g: _Geometry, free: list[int], loaded: np.ndarray) -> list[int]:
+    in_free = np.zeros(g.n, dtype=bool)
+    in_free[free] = True
+    needed = (_closure_up(g.carries, g.supporters) | loaded | g.near[g.n, :g.n]) & in_free
+    needed = _closure_down(g.carries & in_free, needed)  # what they rest on, within the free set
+    return np.flatnonzero(in_free & ~needed).tolist()
+
+
+def _check_rule(reach: str, top_load: np.ndarray | None) -> None:
+    if reach in ("load", "crush") and (reach == "crush") != (top_load is not None):
+        raise ValueError("the crush rule, and only it, takes the settled top loads")
+
+
 def affected(state: PalletState, placed: PlacedBox, reach: str = "load",
              top_load: np.ndarray | None = None) -> tuple[list[int], list[int]]:
     """(free, fixed) pile indices for judging `placed` under the `reach` rule (see the module doc);
     `crush` needs `top_load`, the load (N) each box's top bears in the settled pile."""
-    n = len(state.placed)
-    cells, extents = _boxes(state, placed)
-    areas = support_areas(cells, extents)
-    carries = areas[:n, :n] > 0
-    supporters = areas[n, :n] > 0
-    if reach == "support":
-        free = _closure_up(carries, _closure_down(carries, supporters))
-    elif reach in ("load", "crush"):
-        if (reach == "crush") != (top_load is not None):
-            raise ValueError("the crush rule, and only it, takes the settled top loads")
-        free = _closure_up(carries, supporters | _loaded(state, placed, cells, extents, areas, carries, supporters,
-                                                         top_load))
-    else:
-        raise ValueError(f"reach must be one of {REACHES}, got {reach!r}")
-    near = (_overlaps(cells, extents) > -1).all(axis=2)[:n]  # touching or overlapping along every axis
-    judged = np.append(free, True)
-    fixed = ~free & near[:, judged].any(axis=1)
-    return np.flatnonzero(free).tolist(), np.flatnonzero(fixed).tolist()
+    _check_rule(reach, top_load)
+    g = _geometry(state, placed)
+    return _free_fixed(g, reach, lambda: _loaded_boxes(state, placed, g, top_load))
 
 
 def carried(state: PalletState, placed: PlacedBox, free: list[int], top_load: np.ndarray | None = None) -> list[int]:
@@ -160,16 +197,16 @@ def carried(state: PalletState, placed: PlacedBox, free: list[int], top_load: np
     loaded box (it may crush), every box touching the new one, and every free box one of those rests
     on; the rest of `free` carries none of them, so it only presses on what it rests on.
     """
-    n = len(state.placed)
-    cells, extents = _boxes(state, placed)
-    areas = support_areas(cells, extents)
-    carries = areas[:n, :n] > 0
-    supporters = areas[n, :n] > 0
-    in_free = np.zeros(n, dtype=bool)
-    in_free[free] = True
-    touching = (_overlaps(cells, extents) > -1).all(axis=2)[n, :n]
-    needed = (_closure_up(carries, supporters) | _loaded(state, placed, cells, extents, areas, carries, supporters,
-                                                         top_load)
-              | touching) & in_free
-    needed = _closure_down(carries & in_free, needed)  # what they rest on, within the free set
-    return np.flatnonzero(in_free & ~needed).tolist()
+    g = _geometry(state, placed)
+    return _carried(g, free, _loaded_boxes(state, placed, g, top_load))
+
+
+def split(state: PalletState, placed: PlacedBox, reach: str, top_load: np.ndarray | None,
+          static_loads: bool) -> tuple[list[int], list[int], list[int]]:
+    """(free, fixed, carried): `affected` and, with `static_loads`, `carried` on one reading of the pile's
+    geometry and loads (a label map asks this for every candidate cell)."""
+    _check_rule(reach, top_load)
+    g = _geometry(state, placed)
+    loaded = _loaded_boxes(state, placed, g, top_load) if reach in ("load", "crush") else None
+    free, fixed = _free_fixed(g, reach, lambda: loaded)
+    return free, fixed, _carried(g, free, loaded) if static_loads else []
