@@ -3,7 +3,10 @@
 States come from mid-episode random play on the paper preset (see pallet_suite.labelling.states).
 The labeller judges with the crush rule and static loads; each random-play map is also labelled by
 the oracle's load rule, which simulates every box it frees (the reference), for the time and the
-share of simulated cells whose labels agree.
+share of simulated cells whose labels agree; so is the 40-box staggered map. Mid-episode random-play
+piles leave the reach rules little to cut (the same cells simulated, scenes of a few boxes either
+way), so there the fast path's lead is small; on staggered piles, where every box rests on up to four
+below it, it is several-fold.
 Serial figures are the labelling process's CPU seconds (one core; robust to other load on the
 machine), with wall seconds beside them; the speed-up is wall time of a warm 1-worker pool over a
 warm 2-worker pool and is only meaningful on an otherwise idle machine (the config records the load).
@@ -23,20 +26,29 @@ from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.physics.piles import staggered_pile
 from pallet_suite.scenario import load_scenario
 
-DEFAULT_MAPS = 8
+DEFAULT_MAPS = 4  # random-play maps, each labelled three ways and by two farms: 8 took the bench past 5 min
 PILE_SIZES = (10, 20, 40, 64)
+REFERENCE_PILE = 40
 
 
 def pile_size_seconds(scenario) -> dict[str, float]:
-    """CPU seconds of one full physics map of a soft 6x6x4 box on staggered piles of that box, per pile size."""
+    """CPU seconds of one full physics map of a soft 6x6x4 box on staggered piles of that box, per pile size;
+    on the REFERENCE_PILE-box pile also by the reference (the load rule, every box it frees simulated), where
+    the reach rules have boxes to leave out (the 64-box reference map alone takes minutes)."""
     box = next(b for b in scenario.box_types if b.size == (6, 6, 4))
-    labeller = Labeller.for_scenario(scenario)
+    labellers = {"": Labeller.for_scenario(scenario), "_reference": Labeller(StabilityOracle(scenario))}
     seconds = {}
     for boxes in PILE_SIZES:
         state = staggered_pile(scenario, box, boxes)
-        start = time.process_time()
-        labeller.label(state, box, 0)
-        seconds[f"label_map_s_staggered_{boxes}_boxes"] = time.process_time() - start
+        for suffix, labeller in labellers.items():
+            if suffix and boxes != REFERENCE_PILE:
+                continue
+            start = time.process_time()
+            labeller.label(state, box, 0)
+            seconds[f"label_map{suffix}_s_staggered_{boxes}_boxes"] = time.process_time() - start
+    seconds[f"label_map_reference_over_fast_staggered_{REFERENCE_PILE}_boxes"] = (
+        seconds[f"label_map_reference_s_staggered_{REFERENCE_PILE}_boxes"]
+        / seconds[f"label_map_s_staggered_{REFERENCE_PILE}_boxes"])
     return seconds
 
 
@@ -80,6 +92,7 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
         "label_map_wall_s_median": float(np.median(wall)),
         "label_map_plain_s_median": float(np.median(timings["plain"])),
         "label_map_reference_s_median": float(np.median(timings["reference"])),
+        "label_map_reference_over_fast": float(np.median(timings["reference"]) / np.median(timings["fast"])),
         "simulated_cells_as_reference_fraction": same_cells / max(simulated, 1),
         "label_speedup_2_workers": one / two,
         "sims_per_map_median": float(np.median(sims)),
