@@ -35,7 +35,6 @@ from pallet_suite.labelling.dataset import Record
 from pallet_suite.masks.cellnet import CellEncoding, CellMaskNet, decided
 from pallet_suite.masks.learned import (CORNER_CHANNELS, SIZE_CHANNELS, Encoding, MaskEncoding, MaskNet,
                                         save_checkpoint)
-from pallet_suite.scenario import Scenario
 from pallet_suite.train.mask_dataset import MaskDataset
 
 
@@ -101,17 +100,20 @@ def mask_loss(logits: torch.Tensor, target: torch.Tensor, fits: torch.Tensor, di
 def _batch(encoding: MaskEncoding,
            records: Sequence[Record]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """(inputs, target, fit maps, labelled cells) of `records`; labelled is all True for full maps."""
-    inputs, fits = encoding.encode_batch([(r.query.state, r.query.box, r.query.orientation) for r in records])
+    if isinstance(encoding, CellEncoding):
+        inputs, fits = encoding.encode_queries([r.query for r in records])
+    else:
+        inputs, fits = encoding.encode_batch([(r.query.state, r.query.box, r.query.orientation) for r in records])
     target = torch.from_numpy(np.stack([r.label for r in records]).astype(np.float32))
     labelled = torch.from_numpy(np.stack([np.ones(fits.shape[1:], dtype=bool) if r.labelled is None else
                                           np.asarray(r.labelled, dtype=bool) for r in records]))
     return inputs, target, torch.from_numpy(fits), labelled
 
 
-def physics_cells(scenario: Scenario, records: Sequence[Record]) -> torch.Tensor:
-    """bool[B, L, W]: cells where the box fits and neither shortcut decides (what needs physics)."""
-    inputs, fits = CellEncoding.for_scenario(scenario).encode_batch(
-        [(r.query.state, r.query.box, r.query.orientation) for r in records])
+def physics_cells(cells: CellEncoding, records: Sequence[Record]) -> torch.Tensor:
+    """bool[B, L, W]: cells where the box fits and neither shortcut decides (what needs physics), read
+    from the per-cell encoding `cells` (which remembers the records it encoded)."""
+    inputs, fits = cells.encode_queries([r.query for r in records])
     return torch.from_numpy(fits) & ~decided(inputs)[0]
 
 
@@ -172,6 +174,7 @@ def evaluate(model: MaskNet, encoding: MaskEncoding, records: Sequence[Record], 
     """Loss, IoU, precision and recall of the geometry-restricted map (logit > 0) over `records`, and
     the false-positive / false-negative rates over the cells only physics decides."""
     model.eval()
+    cells = encoding if isinstance(encoding, CellEncoding) else None  # the U-Net's records get a per-cell one
     tp = fp = fn = 0
     physics_fp = physics_neg = physics_fn = physics_pos = 0
     loss_sum = 0.0
@@ -187,8 +190,7 @@ def evaluate(model: MaskNet, encoding: MaskEncoding, records: Sequence[Record], 
             tp += int((pred & truth).sum())
             fp += int((pred & ~truth).sum())
             fn += int((~pred & truth).sum())
-            hard = labelled & physics_cells(
-                encoding.scenario if isinstance(encoding, CellEncoding) else chunk[0].query.state.scenario, chunk)
+            hard = labelled & physics_cells(cells or CellEncoding.for_scenario(chunk[0].query.state.scenario), chunk)
             physics_fp += int((pred & ~truth & hard).sum())
             physics_neg += int((~truth & hard).sum())
             physics_fn += int((~pred & truth & hard).sum())

@@ -21,6 +21,7 @@ the arm's reach is not feasible. Only the low-support shortcut stays fixed.
 """
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import asdict, dataclass
 from functools import cached_property
 from typing import Any, Sequence
@@ -39,6 +40,7 @@ from pallet_suite.scenario import Scenario
 KIND = "cells"
 MIN_SUPPORT = 0.25
 FIXED_LOGIT = 20.0
+MEMO_BYTES = 256 * 2 ** 20  # encoded training queries remembered (a query is encoded once, not every update)
 FLOOR = MASK_CHANNELS.index(NAMES.index("floor"))
 SUPPORT = MASK_CHANNELS.index(NAMES.index("support"))
 
@@ -143,6 +145,30 @@ class CellEncoding:
         for i, (state, box, orientation) in enumerate(requests):
             channels, fits[i] = encoder.encode(state, box, orientation)
             inputs[i] = channels[list(MASK_CHANNELS)]
+        return torch.from_numpy(inputs), fits
+
+    @cached_property
+    def _memo(self) -> OrderedDict:
+        return OrderedDict()
+
+    def encode_queries(self, queries: Sequence) -> tuple[torch.Tensor, np.ndarray]:
+        """`encode_batch` of labelling queries (objects with state, box, orientation), remembering the
+        newest `MEMO_BYTES` of encodings: mask training draws the same stored records update after update,
+        and a record's encoding never changes. A query is known by identity (the memo holds it)."""
+        memo, grid = self._memo, self.grid[:2]
+        inputs = np.empty((len(queries), len(MASK_CHANNELS), *grid), dtype=np.float32)
+        fits = np.empty((len(queries), *grid), dtype=bool)
+        keep = max(1, MEMO_BYTES // (inputs[0].nbytes + fits[0].nbytes))
+        for i, query in enumerate(queries):
+            known = memo.get(id(query))
+            if known is None or known[0] is not query:
+                known = (query, *self.encode(query.state, query.box, query.orientation))
+                memo[id(query)] = known
+                while len(memo) > keep:
+                    memo.popitem(last=False)
+            else:
+                memo.move_to_end(id(query))
+            inputs[i], fits[i] = known[1], known[2]
         return torch.from_numpy(inputs), fits
 
     def to_meta(self) -> dict:

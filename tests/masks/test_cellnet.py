@@ -72,3 +72,15 @@ def test_network_is_small_and_fast_enough(paper):
     net = CellMaskNet()
     assert sum(p.numel() for p in net.parameters()) < 40_000
     assert net(torch.zeros(3, len(MASK_CHANNELS), 25, 25)).shape == (3, 25, 25)
+
+
+def test_encoded_queries_are_remembered_by_identity(paper, pile):
+    from pallet_suite.labelling.states import Query
+    encoding = CellEncoding.for_scenario(paper)
+    first, again = Query(pile, HARD6, 0, 0), Query(pile, SOFT4, 0, 0)
+    inputs, fits = encoding.encode_queries([first, again, first])
+    plain, plain_fits = encoding.encode_batch([(pile, HARD6, 0), (pile, SOFT4, 0), (pile, HARD6, 0)])
+    assert torch.equal(inputs, plain) and np.array_equal(fits, plain_fits)
+    assert len(encoding._memo) == 2  # the repeated query was encoded once
+    other = Query(pile, SOFT4, 0, 1)  # equal content, another query: not mistaken for `again`
+    assert torch.equal(encoding.encode_queries([other])[0][0], plain[1]) and len(encoding._memo) == 3
