@@ -1,4 +1,4 @@
-"""Plan files (JSON): a preset or scenario and an ordered list of placements, validated on load.
+"""Plan files (JSON): a preset or a scenario (not both) and an ordered list of placements, validated on load.
 
 `{"preset": "paper", "placements": [{"box": {"size": [6, 6, 6], "density": 5000, "rigidity": 3},
 "cell": [x, y], "orientation": 0}, ...]}`; `cell` is the box's minimum corner after rotation.
@@ -44,6 +44,9 @@ def parse_plan(data: Any, base_dir: Path = Path(".")) -> tuple[Scenario, list[Pl
     for key in ("scenario", "preset"):
         if key in data and (not isinstance(data[key], str) or not data[key]):
             raise PlanError(f"'{key}' must be a non-empty string, got {data[key]!r}")
+    if "scenario" in data and "preset" in data:
+        raise PlanError(f"a plan names a 'preset' or a 'scenario', not both (got preset {data['preset']!r} and "
+                        f"scenario {data['scenario']!r})")
     if "scenario" in data:
         scenario = load_scenario(path=base_dir / data["scenario"])
     else:

@@ -180,6 +180,8 @@ CASES = [
     Case("simulate", "scenario is a number", lambda d: ["simulate", plan(d, scenario=5)]),
     Case("simulate", "preset outside its folder", lambda d: ["simulate", plan(d, preset="../scenarios/quick")]),
     Case("simulate", "preset is a list", lambda d: ["simulate", plan(d, preset=["quick"])]),
+    Case("simulate", "preset and scenario both given",
+         lambda d: ["simulate", (scenario(d), plan(d, scenario="scenario.yaml"))[1]]),
     Case("simulate", "neither a file nor a bundled plan", lambda d: ["simulate", str(d / "nope")]),
     Case("simulate", "box size true", lambda d: ["simulate", plan(d, placements=[{**PLACEMENT, "box": {
         **BOX, "size": True}}])]),
