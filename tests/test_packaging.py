@@ -121,6 +121,8 @@ PRELUDES = {
     "find_spec": "import importlib.util\nimportlib.util.find_spec('robosuite')\nimport pallet_suite\n"
                  "importlib.util.find_spec('robosuite')\n",
     "robosuite_first": "import robosuite\n",
+    # one of the task's own models loads robosuite, which must not import the half-loaded models back
+    "task_models_first": "import pallet_suite.arm.models\n",
     "pallet_suite_first": "",
 }
 

@@ -4,9 +4,13 @@ Measured (2 cores, warm disk cache): `import pallet_suite` ~0.17 s; `import robo
 (numba, controllers, every robot model). Importing robosuite eagerly would make the CLI, the
 teleport env and every training worker pay that for nothing, so registration is lazy:
 
-- if robosuite is already imported, the task module is imported now (the class registers itself
-  through robosuite's `EnvMeta`);
+- if robosuite is already imported, `Palletize` is registered now;
 - otherwise an import hook waits for robosuite to be loaded and registers right after it.
+
+What is registered is a factory that imports the task module on the first `robosuite.make("Palletize")`
+(the class then registers itself through robosuite's `EnvMeta`, replacing the factory). The task module
+is never imported while robosuite itself loads: robosuite may be loaded by one of the task's own
+models (`import pallet_suite.arm.models` first), which the task module imports in turn.
 
 The hook stays in `sys.meta_path` until robosuite has actually been executed: a bare
 `importlib.util.find_spec("robosuite")` (which asks the hook but loads nothing) must not use it up.
@@ -19,10 +23,18 @@ import importlib.machinery
 import sys
 
 TASK_MODULE = "pallet_suite.arm.environments.palletize"
+TASK = "Palletize"
+
+
+def _make_palletize(*args, **kwargs):
+    """`robosuite.make("Palletize", ...)` before the task module was imported: import it, then make the task."""
+    return getattr(importlib.import_module(TASK_MODULE), TASK)(*args, **kwargs)
 
 
 def _register_now() -> None:
-    importlib.import_module(TASK_MODULE)
+    from robosuite.environments.base import REGISTERED_ENVS
+
+    REGISTERED_ENVS.setdefault(TASK, _make_palletize)
 
 
 class _RegisterAfterLoad(importlib.abc.Loader):
