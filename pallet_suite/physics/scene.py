@@ -4,7 +4,12 @@ Rigidity is modelled as crush strength, not contact softness. Soft contacts in M
 acceleration-defined, so their sink barely depends on load and cannot tell a heavy box from a light
 one. Instead each box carries a thin lid on a slide joint whose dry friction (`frictionloss`) is the
 load the box top bears before it buckles, as in a box compression test: below that load the lid
-holds rigidly, above it the lid gives way by the crush travel. The teleport oracle, the labeller and
+holds rigidly, above it the lid gives way by the crush travel. The lid's slide joint carries the
+box's mass as armature (inertia of that one joint, no weight): MuJoCo's contacts give way in
+proportion to the inverse inertia they push against, so on the bare lid (tens of grams) a carton
+standing on a box sank load-proportionally into it (a 17 kg carton 6 mm into a 6 mm lid, until
+the box-box collider lost the contact or reported one 150 mm deep), and loaded lids crept; against
+the box's own mass a load meets what it meets on a rigid box top. The teleport oracle, the labeller and
 the robosuite `Palletize` task all build boxes from `box_body_xml`, and all run under
 `OPTION_ATTRS` (robosuite's own global options), so their verdicts agree.
 
@@ -110,7 +115,8 @@ def box_body_xml(name: str, phys: BoxPhysics, pos, quat=(1.0, 0.0, 0.0, 0.0), *,
             f'rgba="{_vec(rgba)}"/>'
             f'<body name="{name}_lid" pos="0 0 {2 * hz - lid / 2:.9g}">'
             f'<joint name="{name}_crush" type="slide" axis="0 0 1" limited="true" range="{-phys.crush_travel_m:.9g} 0" '
-            f'ref="0" frictionloss="{phys.crush_capacity_n:.9g}" damping="{5.0 * phys.mass + 1.0:.9g}" '
+            f'ref="0" armature="{phys.mass:.9g}" frictionloss="{phys.crush_capacity_n:.9g}" '
+            f'damping="{5.0 * phys.mass + 1.0:.9g}" '
             f'solreffriction="0.004 1" solimpfriction="0.9999 0.99999 0.001"/>'
             f'<geom name="{name}_lid_geom" type="box" size="{hx:.9g} {hy:.9g} {lid / 2:.9g}" '
             f'mass="{lid_mass:.9g}" friction="{fr}" rgba="{_vec(rgba)}"/>'

@@ -1,8 +1,10 @@
 """The placements of the verdict-identity fixture: seeded grid piles of the paper preset, random candidates.
 
-`python -m tests.physics.reference_cases` rewrote tests/physics/data/verdicts_reference.json with the
-oracle of the day; the file in git holds the verdicts of the per-judge-compiled oracle (with the
-support-closure affected sets) from before the scene cache and the vectorised measure.
+`python -m tests.physics.reference_cases` rewrites tests/physics/data/verdicts_reference.json with the
+oracle of the day (support-closure affected sets, as the test judges). The file first held the
+verdicts of the per-judge-compiled oracle from before the scene cache and the vectorised measure; it
+was rewritten when the crush lid's joint got the box's inertia (`pallet_suite.physics.scene`), which
+changed no stable/unstable verdict of the 300 and the reason of three unstable ones.
 """
 from __future__ import annotations
 
@@ -46,8 +48,8 @@ def record() -> list[dict]:
 
     oracle, rows = None, []
     for state, placed, rng in cases():
-        oracle = oracle or StabilityOracle(state.scenario)
-        free, fixed = affected_sets(state, placed)
+        oracle = oracle or StabilityOracle(state.scenario, reach="support")
+        free, fixed = affected_sets(state, placed, reach="support")
         verdict = oracle.judge(state, placed, rng)
         rows.append({**verdict.as_dict(), "sim_time": verdict.sim_time, "free": free, "fixed": fixed})
     return rows
