@@ -88,3 +88,60 @@ def test_seed_112_pile_near_the_base_stands_as_teleported():
         verdict = judge_arm(env, placed, result.body, reference_poses(env, result.planned))
         assert verdict.stable and verdict.drift < 0.1 and verdict.tilt_deg < 1.0, (index, verdict.as_dict())
         env.commit_placement(placed, result.body)
+
+
+def _arm_and_teleport(boxes: list[tuple[dict, tuple[int, int]]], name: str) -> list[tuple]:
+    """Place `boxes` ((type, cell) in order, each delivered alone to the cell's buffer slot) with the joint
+    executor; (teleport verdict, arm verdict) of each placement, judged on the arm's pile as the robosuite
+    target judges them."""
+    from pallet_suite.arm.deploy import make_env
+    from pallet_suite.arm.joint_executor import JointPathExecutor
+    from pallet_suite.arm.verdict import judge_arm, reference_poses
+    from pallet_suite.physics.oracle import StabilityOracle
+    from pallet_suite.scenario import parse_scenario
+
+    data = load_scenario(preset="real").to_dict()
+    data.update(name=name, buffer_size=1, boxes=[{**box, "count": 1} for box, _ in boxes])
+    scenario = parse_scenario(data)
+    env = make_env(scenario, "UR5e", 0, arrival_order=list(range(len(boxes))))
+    env.reset()
+    executor, oracle = JointPathExecutor(env), StabilityOracle(scenario)
+    verdicts = []
+    for index, (_, cell) in enumerate(boxes):
+        placed = env.pallet.candidate(env.buffer[0], 0, *cell)
+        teleport = oracle.judge(env.pallet, placed)
+        result = executor.execute(Placement(0, 0, cell))
+        assert result.ok, (index, result.as_dict())
+        verdicts.append((teleport, judge_arm(env, placed, result.body, reference_poses(env, result.planned))))
+        env.commit_placement(placed, result.body)
+    return verdicts
+
+
+HEAVY = {"size": [12, 12, 6], "density": 1200, "rigidity": 3}   # 17 kg
+
+
+def test_seed_103_heavy_carton_on_a_soft_one_stands_as_teleported():
+    """Seed 103's eighth placement (real preset, learned planner) on the boxes under and beside it: the
+    17 kg carton to (12, 12) rests on the soft 12 x 8 carton at (12, 16), its centre of mass 2 in inside
+    that support, its load (167 N) under the soft carton's crush capacity (303 N). It used to end `sink`
+    1.19 in / tilt 7.6 deg under the arm where teleport judged it stable (sink 0.36 in): a load on a crush
+    lid pushed against the lid's 74 g alone, so the carton sank 6 mm into the 6 mm lid at the support's
+    edge, the collider lost that edge's contact and the carton fell through it onto the stack beside."""
+    soft = {"size": [12, 8, 8], "density": 200, "rigidity": 0.7}
+    base = {"size": [12, 12, 8], "density": 400, "rigidity": 3}
+    soft6 = {"size": [12, 12, 6], "density": 150, "rigidity": 0.5}
+    verdicts = _arm_and_teleport([(soft, (12, 16)), (base, (12, 0)), (soft6, (12, 0)), (HEAVY, (12, 12))],
+                                 "seed-103")
+    for index, (teleport, arm) in enumerate(verdicts):
+        assert teleport.stable and arm.stable, (index, teleport.as_dict(), arm.as_dict())
+    teleport, arm = verdicts[-1]
+    assert arm.sink < 0.2 and arm.tilt_deg < 1.0 and abs(arm.sink - teleport.sink) < 0.05, arm.as_dict()
+
+
+def test_a_carton_on_a_box_it_crushes_sinks_on_both_targets():
+    """The same 17 kg carton on a box whose top bears 37 N (rigidity 0.2): both verdicts catch the crush, and
+    under the arm (judged after the pile settles) the lid has given way by its whole travel (2 in)."""
+    weak = {"size": [12, 12, 8], "density": 150, "rigidity": 0.2}
+    (_, _), (teleport, arm) = _arm_and_teleport([(weak, (12, 12)), (HEAVY, (12, 12))], "crush")
+    assert (teleport.stable, teleport.reason) == (arm.stable, arm.reason) == (False, "sink")
+    assert arm.sink > 1.9, arm.as_dict()
