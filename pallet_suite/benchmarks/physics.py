@@ -7,7 +7,9 @@ checks run without the affected-set restriction, without early exit and with the
 closure, side by side, so the gain of each is measured in the same run; a repeated check of one
 placement shows what the scene cache saves (compiling is then skipped). Times are this process's CPU
 time (one core, robust to other load on a shared machine). The slow variants (every
-box free, full settle) take SLOW_REPEATS checks: a naive 40-box check costs seconds.
+box free, full settle) take SLOW_REPEATS checks on the largest pile: a naive 40-box check costs
+seconds (on the 20-box pile they take as many as the others, so the ratios there compare the same
+placements).
 
 The transport figures time the EUMOS 40509 acceleration test (`pallet_suite.physics.transport`) on
 the largest pile: one pulse of 0.5 g in +x run to the end, the same pulse stopped once it fails
@@ -33,7 +35,7 @@ from pallet_suite.scenario import Scenario, load_scenario
 
 PILE_SIZES = (0, 10, 20, 30, 40)
 TRANSPORT_REPEATS = 3  # pulses per transport figure: each is seconds, not milliseconds
-SLOW_REPEATS = 5  # checks per figure of the variants without the affected set or the early exit
+SLOW_REPEATS = 5  # checks per largest-pile figure of the variants without the affected set or the early exit
 SLOW_VARIANTS = ("_simulate_all", "_no_early_exit", "_naive")
 TRANSPORT_K = 0.5
 
@@ -152,7 +154,7 @@ def run(repeats: int | None = None, seed: int = 0) -> tuple[dict, dict]:
             if suffix and size != 20 and size != max(piles):
                 continue
             key = f"check_ms_median_{size}_boxes{suffix}"
-            checks = min(repeats, SLOW_REPEATS) if suffix in SLOW_VARIANTS else repeats
+            checks = min(repeats, SLOW_REPEATS) if suffix in SLOW_VARIANTS and size == max(piles) else repeats
             metrics[key] = (round(_check_ms(oracle, piles[size], np.random.default_rng(seed + size), checks), 3)
                             if size in piles else None)
     for size in (20, max(piles)):
