@@ -51,17 +51,15 @@ def served_range(trained: Scenario, convolutional: bool = True) -> str:
 def check_serves(path: str | Path, trained: Scenario, scenario: Scenario, convolutional: bool = True) -> None:
     """CheckpointError in one line unless the planner trained on `trained` serves `scenario`: what it serves,
     what differs and how to get a planner that serves it."""
-    grid, limit = scenario.grid_shape, trained.grid_shape
-    buffer, orientations = scenario.buffer_size, set(scenario.orientations)
+    grid, orientations = scenario.grid_shape, set(scenario.orientations)
     if convolutional:
-        differs = [f"a {'x'.join(map(str, grid))} grid" if any(s > t for s, t in zip(grid, limit)) else "",
-                   f"buffer {buffer}" if buffer > trained.buffer_size else "",
-                   f"orientations {sorted(orientations)}" if orientations - set(trained.orientations) else ""]
+        outside = (any(s > t for s, t in zip(grid, trained.grid_shape)), scenario.buffer_size > trained.buffer_size,
+                   bool(orientations - set(trained.orientations)))
     else:
-        differs = [f"a {'x'.join(map(str, grid))} grid" if grid != limit else "",
-                   f"buffer {buffer}" if buffer != trained.buffer_size else "",
-                   f"orientations {sorted(orientations)}" if scenario.orientations != trained.orientations else ""]
-    differs = [d for d in differs if d]
+        outside = (grid != trained.grid_shape, scenario.buffer_size != trained.buffer_size,
+                   scenario.orientations != trained.orientations)
+    names = (f"a {'x'.join(map(str, grid))} grid", f"buffer {scenario.buffer_size}", f"orientations {sorted(orientations)}")
+    differs = [name for name, out in zip(names, outside) if out]
     if differs:
         raise CheckpointError(f"{path}: the planner trained on '{trained.name}' serves "
                               f"{served_range(trained, convolutional)}; the scenario '{scenario.name}' has "
