@@ -214,3 +214,13 @@ def test_eval_help_and_the_asset_catalog_state_the_range_each_bundled_planner_se
         grid = "x".join(map(str, trained.grid_shape))
         assert f"{name} up to {grid} cells, buffer {trained.buffer_size}," in text
         assert f"up to {grid} cells, buffer {trained.buffer_size}," in descriptions()["checkpoints"][name]
+
+
+def test_the_factorised_policy_serves_exactly_its_own_grid_buffer_and_orientations(quick):
+    from pallet_suite.train.planner import check_serves
+
+    check_serves("ck", quick, quick, convolutional=False)
+    smaller = _variant("quick", buffer_size=1)
+    check_serves("ck", quick, smaller)  # within the per-cell range
+    with pytest.raises(CheckpointError, match=r"serves exactly a 12x12x10 grid, buffer 2 .* has buffer 1 \(train"):
+        check_serves("ck", quick, smaller, convolutional=False)
