@@ -81,6 +81,11 @@ class VideoSettings:
         if self.fps <= 0:
             raise PalletError(f"video fps must be positive, got {self.fps}")
 
+    def cost_note(self) -> str:
+        """What the video will cost, said when one is asked for (rendering dominates a robosuite run)."""
+        return (f"--video: rendering {self.width}x{self.height} at {self.fps:g} fps costs about 5x the CPU of the run "
+                "without it (the three-box plan: about 8 s of CPU without, 32-38 s with, measured on 2 cores)")
+
 
 class VideoRecorder:
     """Writes frames of one camera to an mp4 (OpenCV), one every `control_freq / fps` control steps."""

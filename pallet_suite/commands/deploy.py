@@ -146,6 +146,8 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
             output_file(video, "--video", (".mp4",))
             output_folder(record, "--record")
             settings = VideoSettings(video_camera, video_size[0], video_size[1], fps)
+            if video:
+                click.echo(settings.cost_note(), err=True)
             check_robot(robot, verbose)
             order = None
             if plan is not None:  # the arm's cell holds the plan's boxes, delivered in the plan's order

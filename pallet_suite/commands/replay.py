@@ -32,6 +32,8 @@ def replay(demo: str, mode: str, video: str | None, camera: str, video_size: tup
 
     output_file(video, "--video", (".mp4",))
     settings = VideoSettings(camera=camera, width=video_size[0], height=video_size[1], fps=fps)
+    if video:
+        click.echo(settings.cost_note(), err=True)
     with stdout_to_stderr(as_json), reading(demo, "robosuite demo"):
         report = replay_demo(demo, mode=mode, video=video, video_settings=settings, progress=not as_json,
                              verbose=verbose)

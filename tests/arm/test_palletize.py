@@ -138,3 +138,4 @@ def test_replay_video_has_the_asked_size_camera_and_rate(three_box_run, tmp_path
     assert capture.get(cv2.CAP_PROP_FPS) == pytest.approx(1.0)
     steps = json.loads(result.output[result.output.index("{"):])["demos"][0]["steps"]
     assert capture.get(cv2.CAP_PROP_FRAME_COUNT) == pytest.approx((steps + 1) / 20, abs=2)  # a frame per 20 steps
+    assert "--video: rendering 160x96 at 1 fps costs about 5x" in result.stderr  # the slow option says so

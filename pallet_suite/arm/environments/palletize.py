@@ -50,7 +50,7 @@ from pallet_suite.render import box_colour
 from pallet_suite.physics.oracle import up_axis
 from pallet_suite.physics.scene import GRAVITY, OPTION_ATTRS, box_physics
 from pallet_suite.planners.base import Placement, PlanningState
-from pallet_suite.scenario import Scenario, load_scenario, parse_scenario
+from pallet_suite.scenario import ARM_PRESET, Scenario, resolve_scenario
 
 SEAL_GAP = 0.01          # m: cup face to box top distance at which the vacuum seals
 DEFAULT_CELL = "cell"    # the cell geometry of a scenario that names no arm
@@ -69,25 +69,9 @@ def _checked_order(order: list[int] | None, count: int) -> list[int] | None:
 
 
 def as_scenario(scenario: str | Path | dict | Scenario | None = None, preset: str | None = None) -> Scenario:
-    """The task's Scenario from the gym env's keywords: `preset=` a preset name, or `scenario=` a
-    Scenario, a scenario mapping (as `Scenario.to_dict()`), a YAML file, or a preset name; neither:
-    the `real` preset."""
-    if preset is not None and scenario is not None:
-        raise PalletError("give preset= or scenario=, not both")
-    if preset is not None:
-        return load_scenario(preset=preset)
-    if scenario is None:
-        return load_scenario(preset="real")
-    if isinstance(scenario, Scenario):
-        return scenario
-    if isinstance(scenario, dict):
-        return parse_scenario(scenario)
-    if isinstance(scenario, (str, Path)):
-        path = Path(scenario)
-        if path.suffix in (".yaml", ".yml") or path.is_file():
-            return load_scenario(path=path)
-        return load_scenario(preset=str(scenario))
-    raise PalletError(f"scenario must be a preset name, a file, a mapping or a Scenario, got {type(scenario).__name__}")
+    """The task's Scenario by `pallet_suite.scenario.resolve_scenario`'s rule (a bundled name or file, a
+    mapping or a Scenario; both given is an error), defaulting to the arm's preset, `real`."""
+    return resolve_scenario(preset, scenario, default=ARM_PRESET)
 
 
 class Palletize(ManipulationEnv):
