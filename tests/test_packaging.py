@@ -133,3 +133,13 @@ def test_robosuite_registration_survives_any_import_order(prelude):
                           text=True, cwd=REPO, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split()[-1] == "Palletize"
+
+
+def test_wheel_runs_readme_commands_by_bundled_name_without_warnings(wheel_venv):
+    """README commands that name bundled assets (a checkpoint, a preset, a plan), run from the installed
+    wheel outside the checkout with every extra: a result and nothing on stderr."""
+    evaluated = _run(wheel_venv, "pallet", "eval", "--checkpoint", "real", "--verify", "0", "--preset", "real",
+                     "--episodes", "1", "--seed", "100", "--workers", "1", "--json")
+    assert json.loads(evaluated.stdout)["complete"] == 1 and evaluated.stderr == ""
+    transported = _run(wheel_venv, "pallet", "transport", "example", "--k", "0.5", "--axis", "x", "--json")
+    assert "passed" in json.loads(transported.stdout) and transported.stderr == ""

@@ -190,10 +190,11 @@ def test_cli_rehearsed_fault_exits_3_with_the_reason(tmp_path):
 # Every rehearsed fault from the CLI, at the first box and a later one, and bus_off at each of boxes 0-4 at
 # the cell's own speed: there its 0.2 s window falls where nothing is sent (the faster joints of cell_fast
 # send often enough for a send to fail in it), and it must stop the arm all the same (issue 23).
-# Every kind at box 2 (mid-run) and the bus-off at box 0 too (where it used to pass unnoticed) in the default run;
-# the rest of the matrix (every kind at box 0, the bus-off at boxes 1, 3 and 4) with `make test-slow`.
+# The default run has the bus-off at boxes 0 and 2, where it used to pass unnoticed (every kind already runs
+# through the fault table above); the whole CLI matrix, every kind at boxes 0 and 2 and the bus-off at 0-4,
+# runs with `make test-slow` (about 3 minutes of mostly real-time arm motion).
 CLI_FAULTS = [pytest.param(kind, box, id=f"{kind}@{box}",
-                           marks=() if box == 2 or (kind, box) == ("bus_off", 0) else pytest.mark.slow)
+                           marks=() if kind == "bus_off" and box in (0, 2) else pytest.mark.slow)
               for kind in sorted(KINDS) for box in ((0, 1, 2, 3, 4) if kind == "bus_off" else (0, 2))]
 CLI_AT_CELL_SPEED = {*AT_CELL_SPEED, "bus_off"}
 
