@@ -78,9 +78,9 @@ class CellNetConfig:
 def decided(inputs: torch.Tensor, floor_fixed: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
     """(bool[B, L, W] cells the shortcuts decide, bool[B, L, W] their verdict) for encoded inputs; with
     `floor_fixed=False` only the low-support shortcut decides (floor cells may be out of an arm's reach)."""
-    low = inputs[:, SUPPORT] < MIN_SUPPORT
+    low = inputs[:, SUPPORT] < MIN_SUPPORT  # never a floor cell: the floor supports the whole footprint
     if not floor_fixed:
-        return low & ~(inputs[:, FLOOR] > 0.5), torch.zeros_like(low)
+        return low, torch.zeros_like(low)
     floor = inputs[:, FLOOR] > 0.5
     return floor | low, floor
 
