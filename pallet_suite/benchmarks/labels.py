@@ -1,12 +1,16 @@
 """`pallet bench labels`: seconds per 25 x 25 map on one core, simulations per map, 2-worker speed-up.
 
 States come from mid-episode random play on the paper preset (see pallet_suite.labelling.states).
-The labeller judges with the crush rule and static loads; each random-play map is also labelled by
-the oracle's load rule, which simulates every box it frees (the reference), for the time and the
-share of simulated cells whose labels agree; so is the 40-box staggered map. Mid-episode random-play
-piles leave the reach rules little to cut (the same cells simulated, scenes of a few boxes either
-way), so there the fast path's lead is small; on staggered piles, where every box rests on up to four
-below it, it is several-fold.
+The labeller judges with the crush rule and static loads and decides by statics the cells where the
+box must crush its supporters (`LabelConfig.crush_statics`); each random-play map is also labelled
+by the reference, which simulates every cell the paper's shortcuts leave with the oracle's load rule
+(every box it frees simulated), for the time and the share of the reference's simulated cells whose
+labels agree, and by the fast path without the statics shortcut, for what each part buys; so is the
+40-box staggered map. Mid-episode random-play piles leave the reach rules little to cut (scenes of a
+few boxes either way), so there the lead comes from the statics shortcut (a heavy box on soft ones,
+about half the simulated cells); on staggered piles of one soft box type, where every box rests on
+up to four below it, the reach rules make it several-fold. The 64-box staggered map is left out: it
+took ~40-50 s alone, most of the bench, and the 40-box map already shows the reach rules' gain.
 Serial figures are the labelling process's CPU seconds (one core; robust to other load on the
 machine), with wall seconds beside them; the speed-up is wall time of a warm 1-worker pool over a
 warm 2-worker pool and is only meaningful on an otherwise idle machine (the config records the load).
@@ -20,23 +24,30 @@ import numpy as np
 
 from pallet_suite.labelling.dataset import Record
 from pallet_suite.labelling.farm import LabelFarm
-from pallet_suite.labelling.labeller import Labeller
+from pallet_suite.labelling.labeller import LabelConfig, Labeller
 from pallet_suite.labelling.states import mid_episode_queries
 from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.physics.piles import staggered_pile
 from pallet_suite.scenario import load_scenario
 
-DEFAULT_MAPS = 4  # random-play maps, each labelled three ways and by two farms: 8 took the bench past 5 min
-PILE_SIZES = (10, 20, 40, 64)
+DEFAULT_MAPS = 4  # random-play maps, each labelled four ways and by two farms
+PILE_SIZES = (10, 20, 40)
 REFERENCE_PILE = 40
+ALL_PHYSICS = LabelConfig(crush_statics=False)  # the reference: every cell past the paper's shortcuts simulated
+
+
+def reference_labeller(scenario) -> Labeller:
+    """The rule the fast labeller replaced: the oracle's load rule (every box it frees simulated) on every
+    cell past the paper's two shortcuts."""
+    return Labeller(StabilityOracle(scenario), ALL_PHYSICS)
 
 
 def pile_size_seconds(scenario) -> dict[str, float]:
     """CPU seconds of one full physics map of a soft 6x6x4 box on staggered piles of that box, per pile size;
     on the REFERENCE_PILE-box pile also by the reference (the load rule, every box it frees simulated), where
-    the reach rules have boxes to leave out (the 64-box reference map alone takes minutes)."""
+    the reach rules have boxes to leave out."""
     box = next(b for b in scenario.box_types if b.size == (6, 6, 4))
-    labellers = {"": Labeller.for_scenario(scenario), "_reference": Labeller(StabilityOracle(scenario))}
+    labellers = {"": Labeller.for_scenario(scenario), "_reference": reference_labeller(scenario)}
     seconds = {}
     for boxes in PILE_SIZES:
         state = staggered_pile(scenario, box, boxes)
@@ -62,16 +73,17 @@ def _farm_seconds(scenario, records: list[Record], workers: int) -> float:
 
 
 def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
-    """Label `repeats` random-play maps serially (fast, plain and reference), then with 1 and 2 workers."""
+    """Label `repeats` random-play maps serially (fast, plain, fast without statics and reference), then with
+    1 and 2 workers."""
     maps = repeats or DEFAULT_MAPS
     load = os.getloadavg()[0]
     scenario = load_scenario(preset="paper")
     queries = mid_episode_queries(scenario, maps, seed)
     labellers = {"fast": Labeller.for_scenario(scenario), "plain": Labeller.for_scenario(scenario, fast=False),
-                 "reference": Labeller(StabilityOracle(scenario))}
+                 "no_statics": Labeller.for_scenario(scenario, ALL_PHYSICS), "reference": reference_labeller(scenario)}
     timings: dict[str, list[float]] = {name: [] for name in labellers}
     wall = []
-    sims, agree, same_cells, simulated = [], 0, 0, 0
+    sims, agree, same_cells, simulated, by_statics = [], 0, 0, 0, 0
     for query in queries:
         results = {}
         for name, labeller in labellers.items():
@@ -82,9 +94,11 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
                 wall.append(time.perf_counter() - start_wall)
         fast = results["fast"]
         sims.append(fast.sims)
+        reference = results["reference"]
         agree += bool((fast.feasible == results["plain"].feasible).all())
-        same_cells += int((fast.feasible == results["reference"].feasible)[fast.simulated].sum())
-        simulated += int(fast.simulated.sum())
+        same_cells += int((fast.feasible == reference.feasible)[reference.simulated].sum())
+        simulated += int(reference.simulated.sum())
+        by_statics += int((reference.simulated & ~fast.simulated).sum())
     records = [Record(i, q) for i, q in enumerate(queries)]
     one, two = _farm_seconds(scenario, records, 1), _farm_seconds(scenario, records, 2)
     metrics = {
@@ -92,15 +106,17 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
         "label_map_wall_s_median": float(np.median(wall)),
         "label_map_plain_s_median": float(np.median(timings["plain"])),
         "label_map_reference_s_median": float(np.median(timings["reference"])),
+        "label_map_no_statics_s_median": float(np.median(timings["no_statics"])),
         "label_map_reference_over_fast": float(np.median(timings["reference"]) / np.median(timings["fast"])),
         "simulated_cells_as_reference_fraction": same_cells / max(simulated, 1),
+        "reference_cells_decided_by_statics_fraction": by_statics / max(simulated, 1),
         "label_speedup_2_workers": one / two,
         "sims_per_map_median": float(np.median(sims)),
         "fast_equals_plain_fraction": agree / maps,
     }
     metrics.update(pile_size_seconds(scenario))
     config = {"preset": "paper", "maps": maps, "staggered": "6x6x4 soft boxes, layers one cell apart, same box labelled", "seed": seed, "boxes_on_pallet_median":
-              float(np.median([len(q.state.placed) for q in queries])), "draws": 1, "rule": "all", "reach": "crush, static loads (reference: load)",
+              float(np.median([len(q.state.placed) for q in queries])), "draws": 1, "rule": "all", "reach": "crush, static loads, crush statics (reference: load, every cell simulated)",
               "serial": "one process, one core", "farm": "process pool, 1 vs 2 workers, warm", "cpus": os.cpu_count(),
               "load_average_1min_at_start": load,
               "load_average_1min_at_end": os.getloadavg()[0]}

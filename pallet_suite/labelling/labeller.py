@@ -1,9 +1,12 @@
 """Label one feasibility map: every grid cell of a (pallet state, box, orientation) judged by physics.
 
-Order of decisions per cell (the paper's labelling, Zhang et al. Sec. III-C):
+Order of decisions per cell (the paper's labelling, Zhang et al. Sec. III-C, and one shortcut of ours):
 off the pallet or over the height limit -> infeasible; resting on the pallet floor -> stable
-(shortcut); under 25 % support -> unstable (shortcut); otherwise the stability oracle drops the box
-with the scenario's placement noise, `draws` times, and the rule (all | majority) decides.
+(shortcut); under 25 % support -> unstable (shortcut); resting only on lids whose crush capacities
+together are below the box's weight, with no wall beside it -> unstable (the statics shortcut,
+`pallet_suite.physics.reach.crushed_cells`; `LabelConfig(crush_statics=False)` simulates those
+cells); otherwise the stability oracle drops the box with the scenario's placement noise, `draws`
+times, and the rule (all | majority) decides.
 
 Noise for cell (x, y) comes from a generator seeded by (seed, x, y), so a map does not depend on
 the order in which cells are visited, on batching or on the worker that labels it. The fast path
@@ -33,6 +36,7 @@ from pallet_suite.errors import PalletError
 from pallet_suite.motion.reach import ArmReach
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle
+from pallet_suite.physics.reach import crushed_cells
 from pallet_suite.physics.world import release_pose
 
 MIN_SUPPORT = 0.25
@@ -42,19 +46,22 @@ RULES = ("all", "majority")
 @dataclass(frozen=True)
 class LabelConfig:
     """How each simulated cell is decided: `draws` noisy drops, combined by `rule`; with `arm_reach` (and a
-    scenario that names an arm) a stable cell the arm cannot reach is infeasible."""
+    scenario that names an arm) a stable cell the arm cannot reach is infeasible; with `crush_statics` a
+    cell whose supporters' lids cannot carry the box is unstable without simulation."""
 
     draws: int = 1
     rule: str = "all"
     arm_reach: bool = True
+    crush_statics: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.draws, int) or self.draws < 1:
             raise PalletError(f"draws must be a positive integer, got {self.draws!r}")
         if self.rule not in RULES:
             raise PalletError(f"rule must be one of {', '.join(RULES)}, got {self.rule!r}")
-        if not isinstance(self.arm_reach, bool):
-            raise PalletError(f"arm_reach must be true or false, got {self.arm_reach!r}")
+        for name in ("arm_reach", "crush_statics"):
+            if not isinstance(getattr(self, name), bool):
+                raise PalletError(f"{name} must be true or false, got {getattr(self, name)!r}")
 
     def decided(self, stable: int, unstable: int) -> bool | None:
         """The cell's label once enough draws are in, else None (so draws can stop early)."""
@@ -77,10 +84,11 @@ class Shortcuts:
     fits: np.ndarray         # on the pallet and under the height limit
     floor: np.ndarray        # fits and rests on the pallet floor: stable
     low_support: np.ndarray  # fits, off the floor, support ratio below MIN_SUPPORT: unstable
+    crushed: np.ndarray      # fits, off the floor, supported enough, but its supporters' lids must give way: unstable
 
     @property
     def to_simulate(self) -> np.ndarray:
-        return self.fits & ~self.floor & ~self.low_support
+        return self.fits & ~self.floor & ~self.low_support & ~self.crushed
 
 
 @dataclass(frozen=True)
@@ -96,12 +104,15 @@ class LabelMap:
     unreachable: np.ndarray  # bool[L, W]: stable, but out of the arm's reach (so not feasible)
 
 
-def shortcuts(state: PalletState, box: Box, orientation: int) -> Shortcuts:
-    """The geometric part of the label: fit, floor and support shortcuts for every cell."""
+def shortcuts(state: PalletState, box: Box, orientation: int, crush_statics: bool = True) -> Shortcuts:
+    """The part of the label decided without simulation: fit, floor and support shortcuts for every cell
+    and, with `crush_statics`, the cells where the supporters' lids cannot carry the box."""
     drop, ratio, _ = state.support_maps(state.extent(box, orientation))
     fits = state.feasible_space(state.extent(box, orientation))
     floor = fits & (drop == 0)
-    return Shortcuts(fits, floor, fits & ~floor & (ratio < MIN_SUPPORT))
+    low = fits & ~floor & (ratio < MIN_SUPPORT)
+    crushed = crushed_cells(state, box, orientation, fits & ~floor & ~low) if crush_statics else np.zeros_like(fits)
+    return Shortcuts(fits, floor, low, crushed)
 
 
 def cell_rng(seed: int, x: int, y: int) -> np.random.Generator:
@@ -133,7 +144,7 @@ class Labeller:
         With `cells` (bool[L, W]) only those cells are simulated; the others that need physics are
         left infeasible, unsimulated and outside `labelled` (sparse labels, sampling studies).
         """
-        cuts = shortcuts(state, box, orientation)
+        cuts = shortcuts(state, box, orientation, self.config.crush_statics)
         todo = cuts.to_simulate if cells is None else cuts.to_simulate & cells
         feasible = cuts.floor.copy()
         scenes: dict[tuple, CheckScene] = {}

@@ -31,6 +31,9 @@ the oracle can replace each by that pressure (the contact wrench it applies at t
 held constant) instead of simulating it. Simulated boxes per check on a 64-box staggered pile
 (mean / max): load 19.5 / 33, load with static loads 13.7 / 23, crush 8.4 / 26, crush with static
 loads 6.6 / 17.
+
+`crushed_cells` goes one step further for a label map: where the supporters' lids together cannot
+carry the new box, statics says it falls, and no check is needed at all.
 """
 from __future__ import annotations
 
@@ -38,7 +41,9 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
+from pallet_suite.boxes import Box
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.scene import GRAVITY, box_physics
 from pallet_suite.scenario import Scenario
@@ -99,14 +104,51 @@ def _hand_down(areas: np.ndarray, weights: np.ndarray, heights: np.ndarray) -> n
 
 
 @functools.lru_cache(maxsize=8)
-def _pile_physics(scenario: Scenario, placed: tuple[PlacedBox, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """(crush capacity, weight) in newtons of each box of a pile: the same for every candidate judged on it,
-    so a label map (hundreds of candidates on one pile) builds them once, not per candidate (read only)."""
+def _pile_physics(scenario: Scenario, placed: tuple[PlacedBox, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(crush capacity N, weight N, lid travel m) of each box of a pile: the same for every candidate judged
+    on it, so a label map (hundreds of candidates on one pile) builds them once, not per candidate (read only)."""
     phys = [box_physics(scenario, b.box, b.orientation) for b in placed]
     capacity = np.array([p.crush_capacity_n for p in phys], dtype=np.float64).reshape(len(placed))
     weight = np.array([p.mass * GRAVITY for p in phys], dtype=np.float64).reshape(len(placed))
-    capacity.flags.writeable = weight.flags.writeable = False
-    return capacity, weight
+    travel = np.array([p.crush_travel_m for p in phys], dtype=np.float64).reshape(len(placed))
+    capacity.flags.writeable = weight.flags.writeable = travel.flags.writeable = False
+    return capacity, weight, travel
+
+
+def crushed_cells(state: PalletState, box: Box, orientation: int, cells: np.ndarray) -> np.ndarray:
+    """bool[L, W]: the cells of `cells` (off the floor, on the pallet) where `box` must crush what it lands on.
+
+    Statics of dry friction: the box rests on its supporters' lids only, and a lid carries at most its
+    crush capacity before it slides, so when the capacities of all its supporters together are below
+    the box's weight no resting state exists where it lands. Two conditions make the slide a collapse
+    under the verdict rule: no column beside the footprint rises above the box's bottom (a wall the
+    box could lean on or wedge against can carry it by friction), and every supporter's lid can travel
+    past the sink threshold before it bottoms out or the box meets the next grid level. On 16 paper
+    random-play maps (`pallet bench labels` seeds 0 and 1) the oracle's load rule said unstable on all
+    828 cells this decides; of the 276 cells with too little capacity that a wall left to physics, 6 stood.
+    """
+    out = np.zeros(state.shape[:2], dtype=bool)
+    if not state.placed or not cells.any():
+        return out
+    scenario = state.scenario
+    lx, ly, _ = state.extent(box, orientation)
+    drop = state.drop_map((lx, ly, 0))
+    capacity, _, travel = _pile_physics(scenario, tuple(state.placed))
+    step_m = scenario.resolution * scenario.metres_per_unit
+    headroom = np.minimum(travel, step_m) + state.poses[:, 7] > scenario.thresholds.sink * scenario.metres_per_unit
+    carried = np.zeros(out.shape)   # N the supporters' lids can carry, per cell
+    give = np.ones(out.shape, dtype=bool)  # every supporter's lid can sink past the threshold
+    for j, placed in enumerate(state.placed):
+        (x0, y0, _), (ex, ey, _) = placed.cell, placed.extent
+        xs, ys = slice(max(x0 - lx + 1, 0), x0 + ex), slice(max(y0 - ly + 1, 0), y0 + ey)
+        on = drop[xs, ys] == placed.top
+        carried[xs, ys] += np.where(on, capacity[j], 0.0)
+        give[xs, ys] &= ~on | headroom[j]
+    windows = sliding_window_view(np.pad(state.heightmap, 1), (lx + 2, ly + 2)).max(axis=(2, 3))
+    around = np.full(out.shape, np.iinfo(np.int64).max)  # the highest column around each footprint
+    around[:windows.shape[0], :windows.shape[1]] = windows
+    weight = box_physics(scenario, box, orientation).mass * GRAVITY
+    return cells & (carried < weight) & give & (around <= drop)
 
 
 def _loaded(state: PalletState, placed: PlacedBox, cells: np.ndarray, extents: np.ndarray, areas: np.ndarray,
@@ -116,7 +158,7 @@ def _loaded(state: PalletState, placed: PlacedBox, cells: np.ndarray, extents: n
     not fully supported (they may rock or tip)."""
     n = len(state.placed)
     below = _closure_down(carries, supporters)
-    capacity, pile = _pile_physics(state.scenario, tuple(state.placed))
+    capacity, pile, _ = _pile_physics(state.scenario, tuple(state.placed))
     weight = np.zeros(n + 1)
     weight[n] = box_physics(state.scenario, placed.box, placed.orientation).mass * GRAVITY
     share = _hand_down(areas, weight, cells[:, 2])[:n]
