@@ -25,14 +25,14 @@ catalog are read on the scale it learnt (values above 1 where a box is stronger 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from pallet_suite.boxes import Box
 from pallet_suite.pallet import PalletState
-from pallet_suite.planners.features import (TERMS, BoxScales, Footprint, StepContext, cell_terms, top_values,
+from pallet_suite.planners.features import (TERMS, BoxScales, Footprint, FootprintTerms, StepContext, top_values,
                                             window_min)
 from pallet_suite.scenario import Scenario
 
@@ -47,12 +47,24 @@ MASK_CHANNELS = tuple(i for i, n in enumerate(NAMES) if n not in CONTEXT + ("hea
 
 @dataclass(frozen=True)
 class EncodingContext:
-    """What every option of one pallet state shares: the greedy step context and per-column maps."""
+    """What every option of one pallet state shares: the greedy step context, per-column maps, and what
+    `OptionEncoder.encode` has worked out per footprint (filled as options are encoded: the options of
+    a buffer share footprints, two box types of one base or orientations that only swap the height)."""
 
     step: StepContext
     top_rigidity: np.ndarray  # float[L, W] rigidity of each column's top box (0 where empty)
     top_density: np.ndarray   # float[L, W] density of each column's top box (0 where empty)
     column_min: np.ndarray    # float[L, W] smallest rigidity in each column (inf where empty)
+    footprints: dict[tuple[int, int], "_FootprintEncoding"] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _FootprintEncoding:
+    """The height-free part of the encoding of one footprint (x-y extent) on one pallet state."""
+
+    drop: np.ndarray                # int[L, W] drop height (-1 where the footprint leaves the pallet)
+    terms: FootprintTerms | None    # None where the footprint is larger than the pallet
+    extra: np.ndarray | None        # float32[len(EXTRA), n, m] the support detail channels
 
 
 @dataclass(frozen=True)
@@ -80,17 +92,18 @@ class OptionEncoder:
         context = context or self.context(pallet)
         length, width, height = pallet.shape
         extent = pallet.extent(box, orientation)
-        drop = pallet.drop_map(extent)
-        fits = (drop >= 0) & (drop + extent[2] <= height)
-        out = np.zeros((CHANNELS, length, width), dtype=np.float32)
         lx, ly, lz = extent
-        n, m = length - lx + 1, width - ly + 1
-        footprint = Footprint.of(pallet, extent, drop) if n > 0 and m > 0 else None
-        terms = cell_terms(pallet, extent, drop, context.step, footprint)
-        for i, name in enumerate(TERMS):
-            out[i] = terms[name]
-        if footprint is not None:
-            out[len(TERMS):len(TERMS) + len(EXTRA), :n, :m] = self._support_detail(footprint, context)
+        shared = context.footprints.get((lx, ly))
+        if shared is None:
+            shared = context.footprints[(lx, ly)] = self._footprint(pallet, extent, context)
+        fits = (shared.drop >= 0) & (shared.drop + lz <= height)
+        out = np.zeros((CHANNELS, length, width), dtype=np.float32)
+        if shared.terms is not None:
+            n, m = shared.terms.footprint.below.shape
+            terms = shared.terms.terms(lz, context.step)
+            for i, name in enumerate(TERMS):
+                out[i, :n, :m] = terms[name]
+            out[len(TERMS):len(TERMS) + len(EXTRA), :n, :m] = shared.extra
         scales = self.scales
         values = (scales.strength_of(box), box.density / scales.density, box.rigidity / scales.rigidity,
                   box.density * box.volume / scales.mass, lx / length, ly / width, lz / height,
@@ -99,6 +112,16 @@ class OptionEncoder:
             out[i] = value
         out[:, ~fits] = 0.0
         return out, fits
+
+    def _footprint(self, pallet: PalletState, extent: tuple[int, int, int],
+                   context: EncodingContext) -> _FootprintEncoding:
+        """What every option with this footprint shares on `pallet`: drop map, height-free terms, detail."""
+        drop = pallet.drop_map(extent)
+        if extent[0] > pallet.shape[0] or extent[1] > pallet.shape[1]:
+            return _FootprintEncoding(drop, None, None)
+        footprint = Footprint.of(pallet, extent, drop)
+        return _FootprintEncoding(drop, FootprintTerms.of(pallet, footprint, context.step, context.top_rigidity),
+                                  self._support_detail(footprint, context))
 
     def _support_detail(self, footprint: Footprint, context: EncodingContext) -> np.ndarray:
         """The EXTRA channels over the n x m corners where the footprint is on the pallet."""

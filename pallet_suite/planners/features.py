@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -95,8 +96,9 @@ class StepContext:
 @dataclass(frozen=True)
 class Footprint:
     """How a footprint rests at every corner where it is on the pallet (n x m corners): which of the
-    columns under it meet the box's bottom. The greedy terms and the per-cell
-    channels both read it, so it is worked out once per option."""
+    columns under it meet the box's bottom. It depends on the footprint (x-y extent) alone, not on the
+    box's height: the greedy terms and the per-cell channels of every option with this footprint read it,
+    so it is worked out once per footprint and pallet state."""
 
     extent: tuple[int, int, int]
     below: np.ndarray     # float64[n, m] drop height of the box's bottom
@@ -116,7 +118,7 @@ class Footprint:
         along_x = touching.sum(axis=3)
         return cls(extent, below, touching, along_x, touching.sum(axis=2))
 
-    @property
+    @cached_property
     def count(self) -> np.ndarray:
         """int[n, m]: columns of the footprint meeting the box's bottom."""
         return self.along_x.sum(axis=2)
@@ -126,6 +128,49 @@ class Footprint:
         lx, ly, _ = self.extent
         windows = sliding_window_view(column_maps, (lx, ly), axis=(1, 2))
         return np.einsum("cnmij,nmij->cnm", windows, self.touching, optimize=False)
+
+
+@dataclass(frozen=True)
+class FootprintTerms:
+    """The terms of one footprint on one pallet state, for any box height: the height-free terms are
+    worked out once (`of`), `terms(lz)` adds those that depend on the box's height. Options that share a
+    footprint (two box types of the same base, or orientations that only swap the height) share this."""
+
+    pallet: PalletState
+    footprint: Footprint
+    flat: dict[str, np.ndarray]  # float[n, m] drop, corner, support, on_soft, on_hard, floor
+    under: np.ndarray            # int[n, m] summed column heights under the footprint
+
+    @classmethod
+    def of(cls, pallet: PalletState, footprint: Footprint, context: StepContext,
+           top_rigidity: np.ndarray | None = None) -> "FootprintTerms":
+        """The height-free terms of `footprint` on `pallet` (`top_rigidity`: `top_values` of the rigidity
+        channel, when the caller has it already)."""
+        length, width, height = pallet.shape
+        lx, ly, _ = footprint.extent
+        n, m = footprint.below.shape
+        below, area = footprint.below, lx * ly
+        on_soft, on_hard = _support_shares(pallet, footprint, context.hard_rigidity, top_rigidity)
+        flat = {"drop": below / height, "corner": bottom_left((length, width))[:n, :m],
+                "support": np.where(below == 0, 1.0, footprint.count / area), "on_soft": on_soft,
+                "on_hard": on_hard, "floor": (below == 0).astype(np.float64)}
+        return cls(pallet, footprint, flat, window_sum(pallet.heightmap, (lx, ly)))
+
+    def terms(self, lz: int, context: StepContext) -> dict[str, np.ndarray]:
+        """Every term of `TERMS` as float[n, m] for a box `lz` cells high on this footprint."""
+        height = self.pallet.shape[2]
+        lx, ly, _ = self.footprint.extent
+        below = self.footprint.below
+        top = below + lz
+        area = lx * ly
+        headroom = height - top
+        computed = {
+            "top": top / height,
+            "gap": (below * area - self.under) / (area * lz),
+            "contact": _side_contact(self.pallet.heightmap, (lx, ly, lz), below, height),
+            "headroom": ((headroom > 0) & (headroom < context.smallest_side)) * headroom / height,
+        }
+        return {name: self.flat[name] if name in self.flat else computed[name] for name in TERMS}
 
 
 def window_sum(values: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -145,32 +190,19 @@ def window_min(values: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 def cell_terms(pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarray,
                context: StepContext, footprint: Footprint | None = None) -> dict[str, np.ndarray]:
     """Every term of `TERMS` as float[L, W] for a footprint `extent` with drop heights `drop`."""
-    length, width, height = pallet.shape
+    length, width, _ = pallet.shape
     lx, ly, lz = extent
     n, m = length - lx + 1, width - ly + 1
-    out = {name: np.zeros((length, width)) for name in TERMS}
     if n <= 0 or m <= 0:
-        return out
-    footprint = footprint or Footprint.of(pallet, extent, drop)
-    below = footprint.below
-    top = below + lz
-    area = lx * ly
-    headroom = height - top
-    on_soft, on_hard = _support_shares(pallet, footprint, context.hard_rigidity)
-    terms = {
-        "drop": below / height,
-        "top": top / height,
-        "gap": (below * area - window_sum(pallet.heightmap, (lx, ly))) / (area * lz),
-        "contact": _side_contact(pallet.heightmap, extent, below, height),
-        "corner": bottom_left((length, width))[:n, :m],
-        "headroom": ((headroom > 0) & (headroom < context.smallest_side)) * headroom / height,
-        "support": np.where(below == 0, 1.0, footprint.count / area),
-        "on_soft": on_soft,
-        "on_hard": on_hard,
-        "floor": (below == 0).astype(np.float64),
-    }
-    for name, value in terms.items():
-        out[name][:n, :m] = value
+        return {name: np.zeros((length, width)) for name in TERMS}
+    terms = FootprintTerms.of(pallet, footprint or Footprint.of(pallet, extent, drop), context).terms(lz, context)
+    return {name: pad_corners(value, (length, width)) for name, value in terms.items()}
+
+
+def pad_corners(values: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """float[L, W] (`shape`): the n x m per-corner `values` at the low corner, 0 where the footprint leaves."""
+    out = np.zeros(shape)
+    out[:values.shape[0], :values.shape[1]] = values
     return out
 
 
@@ -193,10 +225,11 @@ def _side_contact(heightmap: np.ndarray, extent: tuple[int, int, int], drop: np.
     return (left + right + front + back) / (2 * (lx + ly) * lz)
 
 
-def _support_shares(pallet: PalletState, footprint: Footprint, hard_rigidity: float) -> tuple[np.ndarray, np.ndarray]:
+def _support_shares(pallet: PalletState, footprint: Footprint, hard_rigidity: float,
+                    top_rigidity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(soft share, hard share) of the footprint resting on soft / hard box tops, float[n, m] each."""
     heightmap = pallet.heightmap
-    top_rigidity = top_values(pallet, pallet.voxels[1])
+    top_rigidity = top_values(pallet, pallet.voxels[1]) if top_rigidity is None else top_rigidity
     hard_top = (heightmap > 0) & (top_rigidity >= hard_rigidity)
     soft_top = (heightmap > 0) & ~hard_top
     lx, ly, _ = footprint.extent
