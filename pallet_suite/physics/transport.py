@@ -15,6 +15,14 @@ by teleporting, without velocity for the friction to see) would not. After the p
 acceleration eases back to zero over RELEASE_S; the platform's gentle stop that follows loads the
 pile far less than the pulse and is not simulated (the pile is left to come to rest instead).
 
+Cost: with every box free, a pile of 40 forms one contact island, and at k = mu most of its contacts sit
+at their friction limit, where MuJoCo's Newton solver spends a step updating its Hessian's factor per
+contact. Two things halve the test without changing a verdict: the scene lists the boxes in a
+minimum-degree order (`scene_order`, less fill-in for those updates) and steps 3 ms instead of the
+oracle's 2 ms (TIMESTEP). Both were checked against the plain order at 2 ms on the case table, the
+benchmark's piles and greedy's `real` and `paper` piles: the same verdicts, and the same k-values where
+they were compared (the case table, the smaller benchmark piles, the `real` piles).
+
 The criteria, on the pile's own measures (scenario units; boxes' x-y displacement relative to the
 platform, measured from the pile at rest before the pulse):
 - elastic deformation: the largest displacement of any box during the test, over the pile's height;
@@ -36,17 +44,22 @@ from pallet_suite.errors import PalletError
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.measure import PileMeasure
 from pallet_suite.physics.oracle import CheckScene
-from pallet_suite.physics.scene import GRAVITY, TIMESTEP
+from pallet_suite.physics.scene import GRAVITY
 from pallet_suite.scenario import TRANSPORT_K
 
 RISE_S, DWELL_S, RELEASE_S = 0.05, 0.3, 0.1
 # After the pulse the pile is left to come to rest: 0.3 s at most left a 24-in column of light boxes
 # still rocking back at 0.25 g (its permanent lean read 0.05 g low); 0.5 s lets it settle. A pile the
 # pulse did not move is calm at once after the release, so the rest ends at its second calm check
-# (20 ms) instead of a fixed 0.1 s: a fifth of a passing pulse's steps.
+# (18 ms) instead of a fixed 0.1 s: a fifth of a passing pulse's steps.
 REST_MIN_S, REST_MAX_S = 0.0, 0.5
 PRE_SETTLE_MAX_S = 0.5                     # before it: the pile, every box free, settled to rest
-CHECK_EVERY = 5                            # steps between measurements (10 ms)
+# The test's own step, 1.5 times the oracle's 2 ms: two thirds of the steps for the same simulated time.
+# Verdicts and k-values were the same on the case table, the benchmark's piles and greedy's `real` piles;
+# 4 ms was not (the case table's two columns of 12x6x6 boxes passed 0.30 g, which they fail at 2 and 3 ms).
+# MuJoCo holds a constraint's time constant to at least two steps, so the lids' 4 ms friction reads as 6 ms.
+TIMESTEP = 0.003
+CHECK_EVERY = 3                            # steps between measurements (9 ms)
 ELASTIC_LIMIT, PERMANENT_LIMIT, LAYER_SHIFT_LIMIT = 0.10, 0.05, 0.02
 K_MAX, K_STEP = TRANSPORT_K.high, 0.05     # the k-value's range and resolution, in g
 DIRECTIONS = {"+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
@@ -144,7 +157,8 @@ class TransportTest:
         if not state.placed:
             raise PalletError("the pile is empty: there is nothing to test")
         self.state = state
-        self.scene = _pile_scene(state)
+        self.order = scene_order(state)
+        self.scene = _pile_scene(state, self.order)
         scenario = state.scenario
         self.rows = len(state.placed)
         cells = np.array([p.cell for p in state.placed]), np.array([p.extent for p in state.placed])
@@ -158,24 +172,32 @@ class TransportTest:
         state.poses = self.rested.copy()
         return state
 
+    def _in_pile_order(self, per_row: np.ndarray) -> np.ndarray:
+        """An array over the scene's rows (`self.order`) reindexed by pile index."""
+        out = np.empty_like(per_row)
+        out[self.order] = per_row
+        return out
+
     def _start(self, pose: np.ndarray) -> None:
-        """Reset the scene to the pile at `pose` (rows, 8), gravity straight down."""
-        scene = self.scene
+        """Reset the scene to the pile at `pose` (pile order, 8 numbers a box), gravity straight down."""
+        scene, pose = self.scene, pose[self.order]
         scene.rest(pose[-1, :7])
         scene.data.qpos[scene.qpos_index[:-1]] = pose[:-1, :7]
         scene.data.qpos[scene.crush_adr] = pose[:, 7]
         scene.model.opt.gravity[:] = (0.0, 0.0, -GRAVITY)
 
     def _poses(self) -> np.ndarray:
+        """The simulated poses now, in pile order."""
         scene, pose = self.scene, np.zeros((self.rows, 8))
         pose[:, :7] = scene.data.qpos[scene.qpos_index]
         pose[:, 7] = scene.data.qpos[scene.crush_adr]
-        return pose
+        return self._in_pile_order(pose)
 
     def _measure(self, reference: np.ndarray) -> PileMeasure:
+        """The pile measure over the scene's rows against `reference` (pile order)."""
         scene = self.scene
         return PileMeasure(scene.body_ids, scene.crush_adr, scene.heights, scene.support_rows, self.state.scenario,
-                           reference)
+                           reference[self.order])
 
     def _settle(self, min_s: float, max_s: float, watch: Callable[[], None] = lambda: None) -> None:
         """Step until every box is calm on two checks running (at least `min_s`, at most `max_s`), as the
@@ -228,10 +250,12 @@ class TransportTest:
         if completed:
             self._settle(REST_MIN_S, REST_MAX_S, watch)
         drift, tilt, _ = measure.per_box(data)
-        moved = (data.xpos[scene.body_ids][:, :2] - self.rested[:, :2]) @ unit / self.state.scenario.metres_per_unit
+        moved = ((data.xpos[scene.body_ids][:, :2] - self.rested[self.order, :2]) @ unit
+                 / self.state.scenario.metres_per_unit)
         under = np.array([np.mean([moved[s] if s >= 0 else 0.0 for s in rows]) if rows else 0.0
                           for rows in scene.support_rows])
         shift = np.abs(moved - under) / self.footprint[0 if unit[0] else 1]
+        peak, drift, peak_tilt, tilt, shift = (self._in_pile_order(a) for a in (peak, drift, peak_tilt, tilt, shift))
         displaced = np.flatnonzero((drift >= PERMANENT_LIMIT * self.height) | (shift >= LAYER_SHIFT_LIMIT))
         return DirectionResult(direction, k, peak, drift, peak_tilt, tilt, shift, float(peak.max() / self.height),
                                float(drift.max() / self.height), float(shift.max()),
@@ -263,12 +287,41 @@ class TransportTest:
         return round(low * K_STEP, 10), results.get(low), results.get(high)
 
 
-def _pile_scene(state: PalletState) -> CheckScene:
-    """A CheckScene with every box of `state` free: the last box takes the new box's place (row -1)."""
-    rest = PalletState(state.scenario)
-    for placed, pose in zip(state.placed[:-1], state.poses[:-1]):
-        rest.add(placed, pose)
-    return CheckScene(rest, state.placed[-1], list(range(len(rest.placed))), [])
+def scene_order(state: PalletState) -> np.ndarray:
+    """Pile indices in the order the transport scene lists the boxes: a minimum-degree order of the graph of
+    boxes that touch (their cells' closed extents meet), the box to eliminate first listed last.
+
+    The order changes no physics, only the cost of a step: the Newton solver factorises its Hessian from the
+    last degree of freedom up, and with every box in one contact island most of a step is rank-one updates of
+    that factor for the contacts at their friction limit, whose cost grows with its fill-in. A 40-box pile in
+    placement order took about a quarter longer a step than in this order.
+    """
+    low = np.array([p.cell for p in state.placed])
+    high = low + np.array([p.extent for p in state.placed])
+    touching = np.all((low[:, None, :] <= high[None, :, :]) & (low[None, :, :] <= high[:, None, :]), axis=2)
+    neighbours = [set(np.flatnonzero(row)) - {i} for i, row in enumerate(touching)]
+    left, eliminated = set(range(len(neighbours))), []
+    while left:
+        box = min(left, key=lambda i: (len(neighbours[i] & left), -i))  # ties: the latest placed
+        joined = neighbours[box] & left
+        for other in joined:
+            neighbours[other] |= joined - {other}
+        left.remove(box)
+        eliminated.append(box)
+    return np.array(eliminated[::-1], dtype=int)
+
+
+def _pile_scene(state: PalletState, order: np.ndarray) -> CheckScene:
+    """A CheckScene with every box of `state` free, listed in `order` (pile indices), stepping TIMESTEP: the
+    last of them takes the new box's place (row -1)."""
+    rest, bottom_up = PalletState(state.scenario), sorted(int(i) for i in order[:-1])
+    bottom_up.sort(key=lambda i: state.placed[i].cell[2])  # added as a pile is built, so its heightmap holds
+    for index in bottom_up:
+        rest.add(state.placed[index], state.poses[index])
+    position = {index: row for row, index in enumerate(bottom_up)}
+    scene = CheckScene(rest, state.placed[order[-1]], [position[int(i)] for i in order[:-1]], [])
+    scene.model.opt.timestep = TIMESTEP
+    return scene
 
 
 def pallet_verdict(state: PalletState, k: float, axis: str = "both") -> dict:

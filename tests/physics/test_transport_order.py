@@ -1,0 +1,27 @@
+"""The transport scene lists the boxes in a minimum-degree order (a cheaper Newton factorisation), and every
+result still speaks of pile indices: per-box figures, displaced boxes and poses are mapped back."""
+from __future__ import annotations
+
+import numpy as np
+
+from pallet_suite.physics.transport import scene_order
+from tests.physics.test_transport import HEAVY, LIGHT, pile
+
+
+def test_a_column_keeps_its_placement_order_and_a_lone_box_goes_last() -> None:
+    column = pile(*[(LIGHT, (9, 9), 0)] * 4)
+    assert list(scene_order(column.state)) == [0, 1, 2, 3]  # ties: the latest placed is eliminated first
+    mixed = pile((HEAVY, (1, 1), 0), *[(LIGHT, (12, 12), 0)] * 4)
+    order = scene_order(mixed.state)
+    assert sorted(order) == [0, 1, 2, 3, 4] and order[-1] == 0  # the box touching nothing is eliminated first
+
+
+def test_results_are_reported_by_pile_index_whatever_the_scene_order() -> None:
+    test = pile((HEAVY, (1, 1), 0), *[(LIGHT, (12, 12), 0)] * 4)
+    assert list(test.order) != list(range(5))
+    rested = test.rested_state().poses
+    assert np.abs(rested[:, :3] - test.state.poses[:, :3]).max() < 0.01  # each box where the pile put it
+    tipped = test.pulse(0.4, "+x")  # the 24-in column of light boxes tips at 0.25 g; the heavy box holds below mu
+    assert not tipped.passed and 0 not in tipped.displaced and set(tipped.displaced) <= {1, 2, 3, 4}
+    assert tipped.peak_displacement[0] < 0.1 < tipped.peak_displacement[4]
+    assert np.abs(tipped.poses[0, :2] - rested[0, :2]).max() < 0.01
