@@ -11,6 +11,9 @@ few boxes either way), so there the lead comes from the statics shortcut (a heav
 about half the simulated cells); on staggered piles of one soft box type, where every box rests on
 up to four below it, the reach rules make it several-fold. The 64-box staggered map is left out: it
 took ~40-50 s alone, most of the bench, and the 40-box map already shows the reach rules' gain.
+Each random-play map is also labelled transport-aware (the scenario with `transport: {k: 0.5}`: a
+stable cell whose column fails the EUMOS 40509 test at 0.5 g is infeasible), against the gravity-only
+fast map of the same run.
 Serial figures are the labelling process's CPU seconds (one core; robust to other load on the
 machine), with wall seconds beside them; the speed-up is wall time of a warm 1-worker pool over a
 warm 2-worker pool and is only meaningful on an otherwise idle machine (the config records the load).
@@ -33,6 +36,7 @@ from pallet_suite.scenario import load_scenario
 DEFAULT_MAPS = 4  # random-play maps, each labelled four ways and by two farms
 PILE_SIZES = (10, 20, 40)
 REFERENCE_PILE = 40
+TRANSPORT_K = 0.5  # g: the usual road requirement
 ALL_PHYSICS = LabelConfig(crush_statics=False)  # the reference: every cell past the paper's shortcuts simulated
 
 
@@ -73,17 +77,19 @@ def _farm_seconds(scenario, records: list[Record], workers: int) -> float:
 
 
 def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
-    """Label `repeats` random-play maps serially (fast, plain, fast without statics and reference), then with
-    1 and 2 workers."""
+    """Label `repeats` random-play maps serially (fast, plain, fast without statics, reference and
+    transport-aware), then with 1 and 2 workers."""
     maps = repeats or DEFAULT_MAPS
     load = os.getloadavg()[0]
     scenario = load_scenario(preset="paper")
     queries = mid_episode_queries(scenario, maps, seed)
     labellers = {"fast": Labeller.for_scenario(scenario), "plain": Labeller.for_scenario(scenario, fast=False),
-                 "no_statics": Labeller.for_scenario(scenario, ALL_PHYSICS), "reference": reference_labeller(scenario)}
+                 "no_statics": Labeller.for_scenario(scenario, ALL_PHYSICS), "reference": reference_labeller(scenario),
+                 "transport": Labeller.for_scenario(scenario.with_transport(TRANSPORT_K))}
     timings: dict[str, list[float]] = {name: [] for name in labellers}
     wall = []
     sims, agree, same_cells, simulated, by_statics = [], 0, 0, 0, 0
+    tests, stable, unsafe = [], 0, 0
     for query in queries:
         results = {}
         for name, labeller in labellers.items():
@@ -99,6 +105,10 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
         same_cells += int((fast.feasible == reference.feasible)[reference.simulated].sum())
         simulated += int(reference.simulated.sum())
         by_statics += int((reference.simulated & ~fast.simulated).sum())
+        transport = results["transport"]
+        tests.append(transport.transport_tests)
+        stable += int(fast.feasible.sum())
+        unsafe += int(transport.unsafe.sum())
     records = [Record(i, q) for i, q in enumerate(queries)]
     one, two = _farm_seconds(scenario, records, 1), _farm_seconds(scenario, records, 2)
     metrics = {
@@ -110,6 +120,10 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
         "label_map_reference_over_fast": float(np.median(timings["reference"]) / np.median(timings["fast"])),
         "simulated_cells_as_reference_fraction": same_cells / max(simulated, 1),
         "reference_cells_decided_by_statics_fraction": by_statics / max(simulated, 1),
+        "label_map_transport_s_median": float(np.median(timings["transport"])),
+        "label_map_transport_over_gravity": float(np.median(timings["transport"]) / np.median(timings["fast"])),
+        "transport_tests_per_map_median": float(np.median(tests)),
+        "transport_unsafe_fraction_of_stable": unsafe / max(stable, 1),
         "label_speedup_2_workers": one / two,
         "sims_per_map_median": float(np.median(sims)),
         "fast_equals_plain_fraction": agree / maps,
@@ -117,6 +131,8 @@ def run(repeats: int | None, seed: int) -> tuple[dict, dict]:
     metrics.update(pile_size_seconds(scenario))
     config = {"preset": "paper", "maps": maps, "staggered": "6x6x4 soft boxes, layers one cell apart, same box labelled", "seed": seed, "boxes_on_pallet_median":
               float(np.median([len(q.state.placed) for q in queries])), "draws": 1, "rule": "all", "reach": "crush, static loads, crush statics (reference: load, every cell simulated)",
+              "transport_k": TRANSPORT_K,
+              "transport": "column of the box and what carries it, both axes, stopped at the first failing direction",
               "serial": "one process, one core", "farm": "process pool, 1 vs 2 workers, warm", "cpus": os.cpu_count(),
               "load_average_1min_at_start": load,
               "load_average_1min_at_end": os.getloadavg()[0]}

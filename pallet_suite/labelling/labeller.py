@@ -24,19 +24,32 @@ carry the box there (`pallet_suite.motion.reach`, the predicate every planner an
 a label map says where a box can go, not only where it would stand. A query has no buffer slot, so
 the labels judge the pick from slot 0; the env and the targets still check the actual slot.
 `LabelConfig(arm_reach=False)` labels stability alone (for a mask that cannot see where the arm is).
+
+With a scenario that names a transport test (`transport: {k: ...}`), a stable (and reachable) cell is
+feasible only if the column that would carry the box passes the acceleration test at k
+(`pallet_suite.physics.transport.pallet_verdict`, EUMOS 40509). The column is the box and every box
+under it down to the pallet (`pallet_suite.physics.reach.carrying`): the boxes a horizontal push on
+the new box loads directly, so the label is about the placement, and a pile that already fails
+elsewhere does not make every cell infeasible. The test runs on the column alone, so neighbours that
+would hold it sideways are left out and the criteria are judged on the column's own height and
+footprint (the standard's 2 % layer shift is then of a narrower footprint): the check is stricter
+than the whole pile's test. Identical columns (the same boxes and poses relative to the column's
+corner, e.g. every floor cell) are tested once per map. `LabelConfig(transport=False)` labels
+stability alone; without a transport key the labels are those of stability alone, bit for bit.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
 from pallet_suite.motion.reach import ArmReach
-from pallet_suite.pallet import PalletState
+from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle
-from pallet_suite.physics.reach import crushed_cells
+from pallet_suite.physics.reach import carrying, crushed_cells
+from pallet_suite.physics.transport import pallet_verdict
 from pallet_suite.physics.world import release_pose
 
 MIN_SUPPORT = 0.25
@@ -47,19 +60,22 @@ RULES = ("all", "majority")
 class LabelConfig:
     """How each simulated cell is decided: `draws` noisy drops, combined by `rule`; with `arm_reach` (and a
     scenario that names an arm) a stable cell the arm cannot reach is infeasible; with `crush_statics` a
-    cell whose supporters' lids cannot carry the box is unstable without simulation."""
+    cell whose supporters' lids cannot carry the box is unstable without simulation; with `transport`
+    (and a scenario that names a transport k) a stable cell whose column fails the transport test at k
+    is infeasible."""
 
     draws: int = 1
     rule: str = "all"
     arm_reach: bool = True
     crush_statics: bool = True
+    transport: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.draws, int) or self.draws < 1:
             raise PalletError(f"draws must be a positive integer, got {self.draws!r}")
         if self.rule not in RULES:
             raise PalletError(f"rule must be one of {', '.join(RULES)}, got {self.rule!r}")
-        for name in ("arm_reach", "crush_statics"):
+        for name in ("arm_reach", "crush_statics", "transport"):
             if not isinstance(getattr(self, name), bool):
                 raise PalletError(f"{name} must be true or false, got {getattr(self, name)!r}")
 
@@ -94,14 +110,17 @@ class Shortcuts:
 @dataclass(frozen=True)
 class LabelMap:
     """A labelled map: feasible cells, which cells were simulated, how many simulations ran, which
-    cells the map decides (all of them, unless `label` was asked for some cells only) and which
-    stable cells the scenario's arm could not reach (none without an arm)."""
+    cells the map decides (all of them, unless `label` was asked for some cells only), which stable
+    cells the scenario's arm could not reach (none without an arm) and which stable, reachable cells
+    failed the scenario's transport test (none without one)."""
 
     feasible: np.ndarray     # bool[L, W]
     simulated: np.ndarray    # bool[L, W]
     sims: int
     labelled: np.ndarray     # bool[L, W]: decided by a shortcut or simulated
     unreachable: np.ndarray  # bool[L, W]: stable, but out of the arm's reach (so not feasible)
+    unsafe: np.ndarray       # bool[L, W]: stable and reachable, but its column fails the transport test (so not feasible)
+    transport_tests: int     # transport tests run (identical columns share one)
 
 
 def shortcuts(state: PalletState, box: Box, orientation: int, crush_statics: bool = True) -> Shortcuts:
@@ -120,22 +139,40 @@ def cell_rng(seed: int, x: int, y: int) -> np.random.Generator:
     return np.random.default_rng([seed, x, y])
 
 
+def transport_column(state: PalletState, placed: PlacedBox) -> PalletState:
+    """The pile the transport check of `placed` tests: `placed` (at its release pose) on the boxes that carry
+    it (`reach.carrying`, at their settled poses), moved so the column's footprint starts at cell (0, 0)
+    and its poses rounded to the nanometre, so that identical columns anywhere give the same state."""
+    rows = sorted(carrying(state, placed), key=lambda i: state.placed[i].cell[2])
+    boxes = [state.placed[i] for i in rows] + [placed]
+    poses = np.vstack([state.poses[rows], release_pose(state, placed)[None, :]])
+    corner = np.array([b.cell[:2] for b in boxes]).min(axis=0)
+    poses[:, :2] -= corner * state.scenario.resolution * state.scenario.metres_per_unit
+    column = PalletState(state.scenario)
+    for b, pose in zip(boxes, np.round(poses, 9)):
+        column.add(replace(b, cell=(b.cell[0] - int(corner[0]), b.cell[1] - int(corner[1]), b.cell[2])), pose)
+    return column
+
+
 class Labeller:
     """Labels maps for one scenario; `fast=False` is the plain per-cell oracle path used as reference.
-    `arm` (the scenario's arm) makes the stable cells it cannot reach infeasible."""
+    `arm` (the scenario's arm) makes the stable cells it cannot reach infeasible; `transport_k` (g) makes
+    the stable cells whose column fails the transport test at that k infeasible."""
 
     def __init__(self, oracle: StabilityOracle, config: LabelConfig = LabelConfig(), fast: bool = True,
-                 arm: ArmReach | None = None) -> None:
-        self.oracle, self.config, self.fast, self.arm = oracle, config, fast, arm
+                 arm: ArmReach | None = None, transport_k: float | None = None) -> None:
+        self.oracle, self.config, self.fast, self.arm, self.transport_k = oracle, config, fast, arm, transport_k
 
     @classmethod
     def for_scenario(cls, scenario, config: LabelConfig = LabelConfig(), settle: SettleConfig = SettleConfig(),
                      fast: bool = True) -> "Labeller":
         """A labeller judging with the crush rule and static loads (the oracle's default load rule, which
         simulates every box it frees, is the reference: `pallet bench labels` reports the agreement);
-        with the scenario's arm judging reach when it names one and `config.arm_reach` asks for it."""
+        with the scenario's arm judging reach when it names one and `config.arm_reach` asks for it, and its
+        transport test when it names one and `config.transport` asks for it."""
         arm = ArmReach(scenario) if config.arm_reach and scenario.arm is not None else None
-        return cls(StabilityOracle(scenario, settle, reach="crush", static_loads=True), config, fast, arm)
+        transport_k = scenario.transport_k if config.transport else None
+        return cls(StabilityOracle(scenario, settle, reach="crush", static_loads=True), config, fast, arm, transport_k)
 
     def label(self, state: PalletState, box: Box, orientation: int, seed: int = 0,
               cells: np.ndarray | None = None) -> LabelMap:
@@ -165,7 +202,8 @@ class Labeller:
             feasible[x, y] = verdict
         labelled = ~cuts.to_simulate | todo
         unreachable = self._unreachable(state, box, orientation, feasible & labelled)
-        return LabelMap(feasible & ~unreachable, todo, sims, labelled, unreachable)
+        unsafe, tests = self._unsafe(state, box, orientation, feasible & labelled & ~unreachable)
+        return LabelMap(feasible & ~unreachable & ~unsafe, todo, sims, labelled, unreachable, unsafe, tests)
 
     def _unreachable(self, state: PalletState, box: Box, orientation: int, stable: np.ndarray) -> np.ndarray:
         """The `stable` cells the arm cannot carry `box` to (picked from buffer slot 0); none without an arm."""
@@ -174,6 +212,22 @@ class Labeller:
             for x, y in np.argwhere(stable):
                 unreachable[x, y] = self.arm.why_not(state, box, orientation, (int(x), int(y))) is not None
         return unreachable
+
+    def _unsafe(self, state: PalletState, box: Box, orientation: int, stable: np.ndarray) -> tuple[np.ndarray, int]:
+        """(the `stable` cells whose column fails the transport test at `transport_k`, tests run); none without it.
+
+        Only the verdict is wanted, so each test stops at its first failing direction (`pallet_verdict`)."""
+        unsafe = np.zeros_like(stable)
+        if self.transport_k is None:
+            return unsafe, 0
+        passed: dict[tuple, bool] = {}
+        for x, y in np.argwhere(stable):
+            column = transport_column(state, state.candidate(box, orientation, int(x), int(y)))
+            key = (tuple(column.placed), column.poses.tobytes())
+            if key not in passed:
+                passed[key] = pallet_verdict(column, self.transport_k)["passed"]
+            unsafe[x, y] = not passed[key]
+        return unsafe, len(passed)
 
     def _scene_judge(self, state: PalletState, placed, scenes: dict):
         """A function rng -> Verdict for one cell: a shared compiled scene (fast) or the oracle (plain)."""

@@ -196,6 +196,13 @@ def _loaded_boxes(state: PalletState, placed: PlacedBox, g: _Geometry, top_load:
     return _loaded(state, placed, g.cells, g.extents, g.areas, g.carries, g.supporters, top_load)
 
 
+def carrying(state: PalletState, placed: PlacedBox) -> list[int]:
+    """Pile indices of the boxes that carry `placed`: its supporters and everything under them, transitively
+    (the column that a horizontal push on `placed` loads down to the pallet)."""
+    g = _geometry(state, placed)
+    return np.flatnonzero(_closure_down(g.carries, g.supporters)).tolist()
+
+
 def _free_fixed(g: _Geometry, reach: str, loaded) -> tuple[list[int], list[int]]:
     """(free, fixed) under `reach`; `loaded()` gives the loaded boxes (load and crush rules only)."""
     if reach == "support":
