@@ -21,7 +21,11 @@ robot's placement is; see `pallet_suite.physics.world.release_pose`). Reward is
 stable * V_box / V_pallet. Choosing an empty slot earns `empty_slot_penalty` (the scenario's, -1 in
 the presets) and, only with `end_on_empty_slot=True`, ends the episode with reason "empty_slot".
 Episodes end with "infeasible" (no feasible cell), "unstable" (the oracle's verdict) or "success"
-(every box placed), and are truncated after `max_steps` steps (default: 2 x the number of boxes).
+(every box placed), and are truncated after `max_steps` steps (default: 2 x the number of boxes). With
+a scenario that names a transport test (`transport: {k: ...}`) every box placed is a success only if
+the finished pile passes it (`pallet_suite.physics.transport.pallet_verdict`); otherwise the episode
+ends "transport_unsafe" (the last box's reward is kept: it was placed and stable). That last step's
+info carries the verdict as `transport`.
 
 Rendering: `render_mode="rgb_array"` makes `render()` return the pile as an H x W x 3 uint8 picture
 (`render_size`, MuJoCo's offscreen render in the shared colours of `pallet_suite.render`, or a
@@ -53,6 +57,7 @@ from pallet_suite.masks.registry import make_mask
 from pallet_suite.motion.reach import ArmReach
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import StabilityOracle, Verdict, commit
+from pallet_suite.physics.transport import TRANSPORT_UNSAFE, pallet_verdict
 from pallet_suite.planners.base import PlanningState
 from pallet_suite.render import HEIGHT, WIDTH, draw_pallet, render_mujoco
 from pallet_suite.scenario import Scenario, resolve_scenario
@@ -225,8 +230,11 @@ class PalletEnv(gym.Env):
         self.sequence.take(slot)
         reward = box.volume / self.scenario.pallet_volume
         done = self.sequence.remaining == 0
-        return self._finish(reward, "success" if done else None, done, slot=slot, chosen=(x, y), used=used,
-                            verdict=verdict)
+        k = self.scenario.transport_k
+        transport = pallet_verdict(self.state, k) if done and k is not None else None
+        end = None if not done else "success" if transport is None or transport["passed"] else TRANSPORT_UNSAFE
+        return self._finish(reward, end, done, slot=slot, chosen=(x, y), used=used, verdict=verdict,
+                            transport=transport)
 
     def render(self) -> np.ndarray | None:
         """The pile as uint8[height, width, 3] for "rgb_array"; shown in the window (None) for "human"."""
@@ -330,13 +338,16 @@ class PalletEnv(gym.Env):
 
     def _finish(self, reward: float, end_reason: str | None, terminated: bool, *, slot: int,
                 chosen: tuple[int, int], used: tuple[int, int] | None = None,
-                verdict: Verdict | None = None) -> tuple[dict, float, bool, bool, dict]:
+                verdict: Verdict | None = None,
+                transport: dict | None = None) -> tuple[dict, float, bool, bool, dict]:
         truncated = not terminated and self.steps >= self.max_steps
         if self.render_mode == "human":
             self.render()
         info = self._info(end_reason)
         info.update(slot=slot, chosen_cell=chosen, used_cell=used,
                     verdict=None if verdict is None else verdict.as_dict(), unreachable_skipped=self.refused)
+        if transport is not None:
+            info["transport"] = transport
         return self._observation(), float(reward), terminated, truncated, info
 
     def _info(self, end_reason: str | None) -> dict[str, Any]:

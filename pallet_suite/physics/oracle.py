@@ -50,7 +50,7 @@ class Verdict:
     """The oracle's judgement of one placement; distances in scenario units, tilt in degrees."""
 
     stable: bool
-    reason: str | None          # "drift" | "tilt" | "sink" | None
+    reason: str | None          # "drift" | "tilt" | "sink" | None ("transport": `transport.TransportOracle`)
     drift: float
     tilt_deg: float
     sink: float

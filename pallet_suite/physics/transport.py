@@ -34,18 +34,19 @@ platform, measured from the pile at rest before the pulse):
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 
 from pallet_suite.errors import PalletError
-from pallet_suite.pallet import PalletState
+from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.measure import PileMeasure
-from pallet_suite.physics.oracle import CheckScene
+from pallet_suite.physics.oracle import SCENES_KEPT, CheckScene, StabilityOracle, Verdict, commit
 from pallet_suite.physics.scene import GRAVITY
-from pallet_suite.scenario import TRANSPORT_K
+from pallet_suite.scenario import TRANSPORT_K, Noise, Scenario
 
 RISE_S, DWELL_S, RELEASE_S = 0.05, 0.3, 0.1
 # After the pulse the pile is left to come to rest: 0.3 s at most left a 24-in column of light boxes
@@ -64,6 +65,8 @@ ELASTIC_LIMIT, PERMANENT_LIMIT, LAYER_SHIFT_LIMIT = 0.10, 0.05, 0.02
 K_MAX, K_STEP = TRANSPORT_K.high, 0.05     # the k-value's range and resolution, in g
 DIRECTIONS = {"+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
 AXES = {"x": ("+x", "-x"), "y": ("+y", "-y"), "both": ("+x", "-x", "+y", "-y")}
+# The end reason of an episode that placed every box but whose pile fails the scenario's transport test.
+TRANSPORT_UNSAFE = "transport_unsafe"
 
 
 def platform_acceleration(t: float) -> float:
@@ -324,6 +327,9 @@ def _pile_scene(state: PalletState, order: np.ndarray) -> CheckScene:
     return scene
 
 
+_VERDICTS: OrderedDict[tuple, dict] = OrderedDict()
+
+
 def pallet_verdict(state: PalletState, k: float, axis: str = "both") -> dict:
     """A finished pallet's transport verdict at `k` g, for the metrics of eval and deploy: {"k", "passed",
     "failed" (the first failing direction's broken criteria), "direction" (that direction), "reason",
@@ -331,8 +337,20 @@ def pallet_verdict(state: PalletState, k: float, axis: str = "both") -> dict:
 
     Only the verdict is wanted, so the test stops at the first failing direction (`TransportTest.run`'s
     early exit). A pallet with no box, or whose pile does not stand once every box is simulated, is not
-    transport-safe: "passed" False with the reason.
+    transport-safe: "passed" False with the reason. The last few verdicts are kept by pile: the env and
+    the placement loop both judge a finished pallet, and a transport-aware planner has often tested that
+    pile already, so each pile is tested once.
     """
+    key = (tuple(state.placed), state.poses.tobytes(), k, axis)
+    verdict = _VERDICTS.pop(key, None) or _pallet_verdict(state, k, axis)
+    _VERDICTS[key] = verdict
+    if len(_VERDICTS) > SCENES_KEPT:
+        _VERDICTS.popitem(last=False)
+    return dict(verdict)
+
+
+def _pallet_verdict(state: PalletState, k: float, axis: str) -> dict:
+    """`pallet_verdict` without its memory."""
     start = time.perf_counter()
     try:
         result = TransportTest(state).run(k, axis, early_exit=True)
@@ -343,3 +361,44 @@ def pallet_verdict(state: PalletState, k: float, axis: str = "both") -> dict:
     return {"k": k, "passed": result.passed, "failed": failing.failed if failing else [],
             "direction": failing.direction if failing else None, "reason": None,
             "seconds": time.perf_counter() - start}
+
+
+class TransportOracle(StabilityOracle):
+    """The stability oracle of a scenario with `transport: {k}`: a placement holds only if it is stable and the
+    pile with it, dropped exactly, still passes the transport test at k (`pallet_verdict`); otherwise its
+    verdict is unstable with reason "transport".
+
+    The test is dear next to a gravity check, so it runs only on placements that hold under gravity, once
+    per pile and placement however many noisy samples judge it; a planner that drops its best candidates
+    in turn (`pallet_suite.planners.verify`) thus tests transport on the stable ones, best first, until
+    one passes.
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        if scenario.transport_k is None:
+            raise PalletError(f"scenario {scenario.name!r} names no transport test (transport: {{k: ...}})")
+        super().__init__(scenario)
+        self.k = scenario.transport_k
+        self._safe: OrderedDict[tuple, bool] = OrderedDict()
+
+    def judge(self, state: PalletState, placed: PlacedBox, rng: np.random.Generator | None = None,
+              noise: Noise | None = None) -> Verdict:
+        verdict = super().judge(state, placed, rng, noise)
+        if verdict.stable and not self.transport_safe(state, placed):
+            return replace(verdict, stable=False, reason="transport")
+        return verdict
+
+    def transport_safe(self, state: PalletState, placed: PlacedBox) -> bool:
+        """Whether the pile with `placed` dropped exactly on `state` stands and passes the test at k."""
+        key = (tuple(state.placed), state.poses.tobytes(), placed)
+        safe = self._safe.pop(key, None)
+        if safe is None:
+            exact = super().judge(state, placed)
+            pile = state.copy()
+            if exact.stable:
+                commit(pile, placed, exact)
+            safe = exact.stable and pallet_verdict(pile, self.k)["passed"]
+        self._safe[key] = safe
+        if len(self._safe) > SCENES_KEPT:
+            self._safe.popitem(last=False)
+        return safe

@@ -4,8 +4,10 @@
 and writes one summary whose keys are the same on every target (`SUMMARY_KEYS`), so teleport,
 robosuite and the real cell sit in one table:
 
-- `complete`: pallets that ended "success"; `success_rate`: that share; `mean_utilization`.
-- `end_reasons`: how many episodes ended for each reason (`END_REASONS`).
+- `complete`: pallets that ended "success"; `success_rate`: that share; `mean_utilization`. With a
+  scenario that names a transport test (`transport: {k: ...}`) a pallet with every box placed is a
+  success only if it passes that test; otherwise it ends "transport_unsafe" (`TRANSPORT_UNSAFE`).
+- `end_reasons`: how many episodes ended for each reason (`END_REASONS`, and "transport_unsafe").
 - `placements`: placements carried out or attempted; `collisions`, `unreachable`: how many of
   them ended that way.
 - `agreement_rate`: share of judged placements where the teleport verdict matches the arm's
@@ -21,7 +23,7 @@ from __future__ import annotations
 import statistics
 from dataclasses import dataclass, field
 from pallet_suite.errors import PlacementError, PlanError
-from pallet_suite.physics.transport import pallet_verdict
+from pallet_suite.physics.transport import TRANSPORT_UNSAFE, pallet_verdict
 from pallet_suite.placement.target import END_REASONS, Step, Target, TargetStop
 from pallet_suite.planners.base import Planner
 
@@ -96,9 +98,19 @@ def play_episode(target: Target, planner: Planner, seed: int, episode: int = 0) 
     end = extra.pop("end_reason", end)
     pallet = target.pallet
     k = pallet.scenario.transport_k
+    transport = None if k is None else pallet_verdict(pallet, k)
+    if end == "success" and transport is not None and not transport["passed"]:
+        end, detail = TRANSPORT_UNSAFE, transport_detail(transport)
+    elif end == TRANSPORT_UNSAFE and detail is None:  # the teleport env ended it so: say why
+        detail = transport_detail(transport)
     return Episode(episode, seed, end, detail, len(pallet.placed), target.boxes_total(), pallet.utilization,
-                   reward, len(steps), end == "truncated", steps, extra,
-                   None if k is None else pallet_verdict(pallet, k))
+                   reward, len(steps), end == "truncated", steps, extra, transport)
+
+
+def transport_detail(verdict: dict) -> str:
+    """One line on why a finished pallet failed its transport test (`pallet_verdict`'s verdict)."""
+    why = verdict["reason"] or f"{', '.join(verdict['failed'])} over its limit in {verdict['direction']}"
+    return f"every box placed, but the pile fails the transport test at {verdict['k']:g} g: {why}"
 
 
 def transport_summary(verdicts: list[dict | None], complete: list[bool]) -> dict:
@@ -119,7 +131,7 @@ def summarize_episodes(target: str, episodes: list[Episode]) -> dict:
     steps = [s for e in episodes for s in e.steps]
     judged = [s for s in steps if s.teleport_stable is not None and s.arm_stable is not None]
     seconds = [s.seconds for s in steps if s.seconds is not None]
-    reasons = {reason: sum(e.end_reason == reason for e in episodes) for reason in END_REASONS}
+    reasons = {reason: sum(e.end_reason == reason for e in episodes) for reason in (*END_REASONS, TRANSPORT_UNSAFE)}
     n = len(episodes)
     return {
         "target": target, "episodes": n, "complete": reasons["success"],

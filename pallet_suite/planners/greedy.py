@@ -17,7 +17,10 @@ higher is better (every term is scaled to about [0, 1]):
 box's properties, so a box outside the catalog is read too). The best `verify` candidates
 (the best the robot can reach, where the state says what it can) are then checked by physics
 (`pallet_suite.planners.verify`): dropped `samples` times with the
-scenario's placement noise, the first that stays well inside the thresholds wins.
+scenario's placement noise, the first that stays well inside the thresholds wins. With a scenario that
+names a transport test (`transport: {k: ...}`) a candidate holds only if the pile with it also passes
+that test at k (`pallet_suite.physics.transport.TransportOracle`: tested on the candidates that hold
+under gravity, best first, until one passes).
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ import numpy as np
 
 from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.physics.transport import TransportOracle
 from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.planners.features import BoxScales, StepContext, cell_terms
 from pallet_suite.planners.options import (Option, enumerate_options, filled_slots, give_up, ranked_cells,
@@ -58,7 +62,7 @@ class GreedyPlanner(Planner):
                  verify: int = 6, samples: int = 2) -> None:
         self.scenario, self.weights, self.verify, self.samples = scenario, weights, verify, samples
         self.mask = HeuristicMask()
-        self.oracle = StabilityOracle(scenario)
+        self.oracle = StabilityOracle(scenario) if scenario.transport_k is None else TransportOracle(scenario)
         self.scales = BoxScales.of(scenario.box_types)
         self.reset(seed)
 
