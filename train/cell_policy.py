@@ -33,6 +33,8 @@ from pallet_suite.errors import PalletError
 
 MASKED = -1e8
 CRITICS = ("shared", "own")
+CROP_ROWS = 64  # option rows per window size (`crops`), up to CROP_GROUPS sizes: each group is one more pass
+CROP_GROUPS = 3
 
 
 @dataclass(frozen=True)
@@ -76,35 +78,78 @@ class CellActorCritic(nn.Module):
         length, width = self.grid
         used = (rows >= 0) & allowed.flatten(2).any(dim=2)
         sample, slot = used.nonzero(as_tuple=True)
-        # gathered straight into NHWC layout (one copy): the trunks run channels-last
-        x = cells.permute(0, 1, 3, 4, 2)[sample, slot].permute(0, 3, 1, 2)
         cell_mask = allowed[sample, slot]
-        features = self.actor(x)
-        logits_r = self.logit(features).squeeze(1).masked_fill(~cell_mask, MASKED)
+        nhwc = cells.permute(0, 1, 3, 4, 2)  # the trunks run channels-last: crops are gathered in that layout
+        logits_r = cells.new_full((len(sample), length, width), MASKED)
+        stats = cells.new_zeros((len(sample), 2 * self.config.hidden))
+        for members, ix, iy in crops(cell_mask, min(CROP_GROUPS, max(1, len(sample) // CROP_ROWS))):
+            at = (members[:, None, None], ix[:, :, None], iy[:, None, :])
+            x = nhwc[sample[members][:, None, None], slot[members][:, None, None], ix[:, :, None], iy[:, None, :]]
+            x = x.permute(0, 3, 1, 2)
+            mask = cell_mask[at]
+            features = self.actor(x)
+            logits_r = logits_r.index_put(at, self.logit(features).squeeze(1))
+            critic_features = features.detach() if self.critic is None else self.critic(x)
+            stats = stats.index_put((members,), _row_stats(critic_features, mask))
+        logits_r = logits_r.masked_fill(~cell_mask, MASKED)
         logits = torch.full((batch, self.actions, length, width), MASKED, dtype=cells.dtype, device=cells.device)
         logits[sample, rows[sample, slot]] = logits_r
         logits = logits.flatten(1)
         nothing = ~used.any(dim=1)
         if nothing.any():
             logits = torch.where(nothing[:, None], torch.zeros_like(logits), logits)
-        critic_features = features.detach() if self.critic is None else self.critic(x)
-        return logits, self._value(critic_features, cell_mask, sample, batch)
+        return logits, self._value(stats, sample, batch)
 
-    def _value(self, h: torch.Tensor, cell_mask: torch.Tensor, sample: torch.Tensor, batch: int) -> torch.Tensor:
-        """Per-cell critic features h [R, hidden, L, W] pooled over allowed cells, then over each sample's rows."""
+    def _value(self, row: torch.Tensor, sample: torch.Tensor, batch: int) -> torch.Tensor:
+        """Each option row's pooled features `row` [R, 2 * hidden] (`_row_stats`) pooled over each sample's rows
+        (mean and max), then the value head."""
         hidden = self.config.hidden
-        pooled = h.new_zeros((batch, 4 * hidden))
+        pooled = row.new_zeros((batch, 4 * hidden))
         if len(sample):
-            weight = cell_mask[:, None].to(h.dtype)
-            mean = (h * weight).sum(dim=(2, 3)) / weight.sum(dim=(2, 3)).clamp(min=1.0)
-            peak = h.masked_fill(~cell_mask[:, None], 0.0).amax(dim=(2, 3))
-            row = torch.cat([mean, peak], dim=1)
-            counts = h.new_zeros(batch).index_add_(0, sample, torch.ones_like(sample, dtype=h.dtype))
-            total = h.new_zeros((batch, 2 * hidden)).index_add_(0, sample, row)
-            top = h.new_zeros((batch, 2 * hidden)).scatter_reduce_(
+            counts = row.new_zeros(batch).index_add_(0, sample, torch.ones_like(sample, dtype=row.dtype))
+            total = row.new_zeros((batch, 2 * hidden)).index_add_(0, sample, row)
+            top = row.new_zeros((batch, 2 * hidden)).scatter_reduce_(
                 0, sample[:, None].expand_as(row), row, "amax", include_self=False)
             pooled = torch.cat([total / counts.clamp(min=1.0)[:, None], top], dim=1)
         return self.value(pooled).squeeze(1)
+
+
+def _row_stats(h: torch.Tensor, cell_mask: torch.Tensor) -> torch.Tensor:
+    """[R, 2 * hidden]: per-cell critic features h [R, hidden, H, W] averaged and maxed over the allowed cells
+    (the max with 0 elsewhere: the features are ReLU outputs, so that is the max over the allowed cells)."""
+    weight = cell_mask[:, None].to(h.dtype)
+    mean = (h * weight).sum(dim=(2, 3)) / weight.sum(dim=(2, 3)).clamp(min=1.0)
+    peak = h.masked_fill(~cell_mask[:, None], 0.0).amax(dim=(2, 3))
+    return torch.cat([mean, peak], dim=1)
+
+
+def crops(cell_mask: torch.Tensor, groups: int) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
+    """Windows of the grid that hold every allowed cell of each row and its 3 x 3 neighbourhood, in up to
+    `groups` groups of rows sharing a window size: [(rows, x indices [r, H], y indices [r, W]), ...].
+
+    Why the trunk may run on a window alone: a cell's logit and critic features depend on the channels
+    of its 3 x 3 neighbourhood only (1x1, 3x3, 1x1 convolutions), and only allowed cells are read (the
+    others are masked before the softmax and left out of the critic's pooling, so no gradient comes from
+    them either). A window that holds the allowed cells grown by one cell, or reaches the pallet's edge
+    where the convolution pads with zeros as it does on the whole grid, gives those cells exactly their
+    whole-grid inputs. Early in training the allowed cells of a row fill about 58 % of the grid on
+    average; rows sorted by window area share a few sizes so each group is one batched pass."""
+    r, length, width = cell_mask.shape
+    if r == 0:
+        return []
+    any_x, any_y = cell_mask.any(dim=2), cell_mask.any(dim=1)
+    ax, ay = torch.arange(length), torch.arange(width)
+    x0 = (torch.where(any_x, ax, length).amin(dim=1) - 1).clamp(min=0)
+    x1 = (torch.where(any_x, ax, -1).amax(dim=1) + 2).clamp(max=length)
+    y0 = (torch.where(any_y, ay, width).amin(dim=1) - 1).clamp(min=0)
+    y1 = (torch.where(any_y, ay, -1).amax(dim=1) + 2).clamp(max=width)
+    order = torch.argsort((x1 - x0) * (y1 - y0), stable=True)
+    out = []
+    for members in torch.tensor_split(order, min(groups, r)):
+        h, w = int((x1 - x0)[members].max()), int((y1 - y0)[members].max())
+        sx, sy = torch.minimum(x0[members], x1[members] - h).clamp(min=0), torch.minimum(y0[members], y1[members] - w).clamp(min=0)
+        out.append((members, sx[:, None] + torch.arange(h), sy[:, None] + torch.arange(w)))
+    return out
 
 
 class CellPolicy(BasePolicy):
