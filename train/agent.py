@@ -31,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import DictRolloutBuffer
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from pallet_suite.atomic import atomic_write
@@ -113,16 +114,29 @@ def normalize(venv: VecEnv, config: AgentConfig) -> VecNormalize:
     return VecNormalize(venv, norm_obs=False, norm_reward=config.norm_reward, gamma=config.gamma)
 
 
+class MinibatchBuffer(DictRolloutBuffer):
+    """SB3's rollout buffer for dict observations, handing each minibatch to torch without copying it twice.
+
+    SB3 gathers a minibatch with fancy indexing (a fresh array) and then copies that array again into a
+    tensor; with the per-cell observation a PPO minibatch of 64 steps is 36 MB of channels, so the second
+    copy cost about 40 ms per minibatch, every epoch. Every array `_get_samples` hands to `to_torch` is such
+    a fresh gather that nothing else holds, so the tensor may share its memory: the same values, one copy."""
+
+    def to_torch(self, array: np.ndarray, copy: bool = False) -> torch.Tensor:
+        return super().to_torch(array, copy=False)
+
+
 def build_agent(venv: VecEnv, config: AgentConfig, masking: str = "project", seed: int = 0,
                 tensorboard_log: str | Path | None = None, policy: str = "cells"):
     """A fresh PPO / MaskablePPO with the chosen policy."""
     policy_class, policy_kwargs = _policy(config, masking, policy)
+    buffer = {"rollout_buffer_class": MinibatchBuffer} if masking == "project" else {}
     return algorithm(masking)(
         policy_class, venv, n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
         learning_rate=config.learning_rate, gamma=config.gamma, gae_lambda=config.gae_lambda,
         clip_range=config.clip_range, ent_coef=config.ent_coef, vf_coef=config.vf_coef, target_kl=config.target_kl,
         seed=seed, policy_kwargs=policy_kwargs,
-        tensorboard_log=None if tensorboard_log is None else str(tensorboard_log), device="cpu", verbose=0)
+        tensorboard_log=None if tensorboard_log is None else str(tensorboard_log), device="cpu", verbose=0, **buffer)
 
 
 def build_policy(observation_space: gym.spaces.Dict, action_space: gym.spaces.MultiDiscrete, config: AgentConfig,

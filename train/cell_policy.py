@@ -35,6 +35,7 @@ MASKED = -1e8
 CRITICS = ("shared", "own")
 CROP_ROWS = 64  # option rows per window size (`crops`), up to CROP_GROUPS sizes: each group is one more pass
 CROP_GROUPS = 3
+UNDERFLOW = -104.0  # exp(x) of a float32 x below this rounds to +0.0 (the smallest subnormal is exp(-103.3))
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,16 @@ class CellActorCritic(nn.Module):
                 0, sample[:, None].expand_as(row), row, "amax", include_self=False)
             pooled = torch.cat([total / counts.clamp(min=1.0)[:, None], top], dim=1)
         return self.value(pooled).squeeze(1)
+
+
+def _probabilities(log_probs: torch.Tensor) -> torch.Tensor:
+    """`log_probs.exp()`, value for value (gradient too), without exp's slow path on the masked cells.
+
+    exp of a float32 below UNDERFLOW is exactly +0.0, but the CPU kernel takes a path several times
+    slower for such inputs (20 ms instead of 3 ms for a minibatch's 1.2 M logits, nearly all masked):
+    those entries are set to 0 directly."""
+    gone = log_probs < UNDERFLOW
+    return log_probs.masked_fill(gone, 0.0).exp().masked_fill(gone, 0.0)
 
 
 def _row_stats(h: torch.Tensor, cell_mask: torch.Tensor) -> torch.Tensor:
@@ -195,8 +206,7 @@ class CellPolicy(BasePolicy):
         log_probs = torch.log_softmax(logits, dim=1)
         flat = self.to_flat(actions)
         chosen = log_probs.gather(1, flat[:, None]).squeeze(1)
-        probs = log_probs.exp()
-        entropy = -(probs * log_probs).sum(dim=1)
+        entropy = -(_probabilities(log_probs) * log_probs).sum(dim=1)
         return values[:, None], chosen, entropy
 
     def predict_values(self, obs) -> torch.Tensor:

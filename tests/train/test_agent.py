@@ -102,3 +102,22 @@ def test_saved_agent_restores_exactly_and_pickles_are_refused(quick, tmp_path):
 
     assert not os.path.exists("/tmp/pallet_payload_ran")
     venv.close()
+
+
+def test_minibatches_without_the_second_copy_train_exactly_as_sb3s_buffer(quick):
+    import torch
+    from stable_baselines3.common.buffers import DictRolloutBuffer
+
+    from pallet_suite.train.agent import MinibatchBuffer
+
+    weights = []
+    for buffer_class in (MinibatchBuffer, DictRolloutBuffer):
+        venv = normalize(make_vec_env(EnvSpec(quick, mask="heuristic"), 1, seed=0), SMALL)
+        model = build_agent(venv, SMALL, "project", seed=0, policy="cells")
+        model.rollout_buffer_class = buffer_class
+        model._setup_model()  # the buffer (and a fresh policy of the same seed) as SB3 would build it
+        assert type(model.rollout_buffer) is buffer_class
+        model.learn(32)
+        weights.append([p.detach().clone() for p in model.policy.parameters()])
+        venv.close()
+    assert all(torch.equal(a, b) for a, b in zip(*weights))
