@@ -2,19 +2,25 @@
 
 `{"preset": "paper", "placements": [{"box": {"size": [6, 6, 6], "density": 5000, "rigidity": 3},
 "cell": [x, y], "orientation": 0}, ...]}`; `cell` is the box's minimum corner after rotation.
+`pallet eval` and `pallet deploy` write the pallets they built as plans (`--save-plans`, `write_episode_plans`).
 """
 from __future__ import annotations
 
+import functools
+import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import yaml
 
+from pallet_suite.atomic import atomic_write
 from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError, PlanError
 from pallet_suite.json_files import read_json
-from pallet_suite.scenario import Scenario, load_scenario
+from pallet_suite.scenario import Scenario, load_scenario, preset_names
 from pallet_suite.schema import check_keys, mapping
 
 PLAN_KEYS = ("preset", "scenario", "placements")
@@ -28,6 +34,10 @@ class PlanStep:
     box: Box
     cell: tuple[int, int]
     orientation: int
+
+    def to_dict(self) -> dict:
+        """The step as a plan file's placement entry."""
+        return {"box": self.box.to_dict(), "cell": list(self.cell), "orientation": self.orientation}
 
 
 def load_plan(path: str | Path) -> tuple[Scenario, list[PlanStep]]:
@@ -92,7 +102,43 @@ def check_box(box: Box, orientation: int, scenario: Scenario, where: str) -> Non
                         f"{scenario.resolution}")
 
 
-def plan_to_dict(scenario: Scenario, steps: list[PlanStep]) -> dict:
-    """The plan file's JSON mapping of `steps` on `scenario` (a preset, by name)."""
-    return {"preset": scenario.name, "placements": [
-        {"box": s.box.to_dict(), "cell": list(s.cell), "orientation": s.orientation} for s in steps]}
+def plan_to_dict(scenario: Scenario, steps: Sequence[PlanStep], scenario_file: str | None = None) -> dict:
+    """The plan file's JSON mapping of `steps` on `scenario`: a preset by name, or the scenario file
+    `scenario_file` (relative to the plan's folder) when given."""
+    named = {"scenario": scenario_file} if scenario_file is not None else {"preset": scenario.name}
+    return {**named, "placements": [s.to_dict() for s in steps]}
+
+
+SCENARIO_FILE = "scenario.yaml"  # written beside episode plans whose scenario is not a bundled preset as it ships
+
+
+def episode_plan_path(folder: str | Path, seed: int) -> Path:
+    """Where `write_episode_plans` puts the plan of the pallet built on `seed`."""
+    return Path(folder) / f"seed-{seed}.json"
+
+
+def check_new_plans(folder: str | Path, seeds: Sequence[int], option: str = "--save-plans") -> None:
+    """PalletError if writing the plans of `seeds` into `folder` would overwrite a file (an earlier run's)."""
+    taken = [path for path in map(functools.partial(episode_plan_path, folder), seeds) if path.exists()]
+    if taken:
+        raise PalletError(f"{option} {folder}: {taken[0]} already exists (an earlier run's plan); give an empty or "
+                          f"new folder, nothing is overwritten")
+
+
+def write_episode_plans(folder: str | Path, scenario: Scenario, piles: Sequence[tuple[int, Sequence[PlanStep]]]
+                        ) -> list[Path]:
+    """Write each (seed, pile) as the plan file `seed-<seed>.json` in `folder`, atomically: the pallet an episode
+    ended with, which `pallet transport` tests and `pallet simulate` or `pallet deploy --plan` rebuild. A
+    scenario other than a bundled preset as it ships (a file, or a preset changed by an option) goes beside
+    the plans as `scenario.yaml`, so each plan names exactly the scenario it was built in."""
+    folder = Path(folder)
+    bundled = scenario.name in preset_names() and load_scenario(preset=scenario.name).to_dict() == scenario.to_dict()
+    scenario_file = None if bundled else SCENARIO_FILE
+    if scenario_file is not None:
+        text = yaml.safe_dump(scenario.to_dict(), sort_keys=False).encode()
+        atomic_write(folder / scenario_file, lambda handle: handle.write(text))
+    written = []
+    for seed, steps in piles:
+        text = (json.dumps(plan_to_dict(scenario, steps, scenario_file), indent=1) + "\n").encode()
+        written.append(atomic_write(episode_plan_path(folder, seed), lambda handle, text=text: handle.write(text)))
+    return written

@@ -16,13 +16,15 @@ from typing import TYPE_CHECKING
 
 import click
 
-from pallet_suite.commands.options import (Bundled, execution_noise_option, planner_options, resolve_planner,
-                                           scenario_options, verify_option)
+from pallet_suite.commands.options import (Bundled, checked_plan_folder, execution_noise_option, planner_options,
+                                           resolve_planner, save_plans_option, scenario_options, verify_option)
 from pallet_suite.commands.paths import output_file, output_folder
 from pallet_suite.commands.streams import stdout_to_stderr
 from pallet_suite.commands.transport import transport_option
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     from pallet_suite.plan import PlanStep
     from pallet_suite.scenario import Scenario
 
@@ -60,6 +62,14 @@ def plan_inputs(ctx: click.Context, plan_file: str) -> tuple[Scenario, list[Plan
         raise PalletError(f"--plan names its own scenario and placements: drop {' and '.join(clashes)}")
     scenario, steps = load_checked_plan(plan_file)
     return scenario.with_execution_noise(ctx.params["execution_noise"]).with_transport(ctx.params["transport_k"]), steps
+
+
+def save_built_plans(folder: Path, scenario: Scenario, episodes: list[dict]) -> list[str]:
+    """Write the pile each reported pallet ended with (its `pile`) as a plan file in `folder`; the paths written."""
+    from pallet_suite.plan import parse_step, write_episode_plans
+
+    piles = [(e["seed"], [parse_step(entry, i, scenario) for i, entry in enumerate(e["pile"])]) for e in episodes]
+    return [str(path) for path in write_episode_plans(folder, scenario, piles)]
 
 
 def figure(key: str, value, unit: str) -> str:
@@ -127,13 +137,15 @@ def figure(key: str, value, unit: str) -> str:
 @click.option("--picture", type=click.Path(dir_okay=False), default=None,
               help="hardware: write a PNG of the run (pallet from above, tool error per box).")
 @click.option("--yes", is_flag=True, help="hardware: skip the confirmation before moving a real arm.")
+@save_plans_option
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 @click.pass_context
 def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, checkpoint, verify, episodes, seed, robot, video,
            record, controller, video_camera, video_size, fps, verbose, camera, calibration_file, tags_file, can_interface, can_channel, bitrate, can_log, dry_run, inject_fault,
-           no_pile_check, picture, yes, as_json) -> None:
+           no_pile_check, picture, yes, save_plans, as_json) -> None:
     """Check plans with a robot: in robosuite (arm physics) or on the cell over CAN."""
     verify = verify if checkpoint else 0  # --verify concerns trained planners; greedy checks by design
+    plans_folder = checked_plan_folder(save_plans, seed, episodes)
     plan = None
     if plan_file is not None:
         from pallet_suite.planners.plan_replay import PlanPlanner
@@ -189,6 +201,8 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
                                          seed=seed, progress=not as_json, calibration=calibration, registry=registry,
                                          can_interface=bus.interface, can_channel=bus.channel, bitrate=bus.bitrate,
                                          fault=fault, picture=picture, judge=not no_pile_check, episodes=episodes)
+    if plans_folder is not None:
+        report["plans"] = save_built_plans(plans_folder, scenario, report["episodes"])
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
@@ -197,6 +211,9 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
         unit = unit_symbol(scenario.unit)
         for key, value in report["summary"].items():
             click.echo(f"{key:32s} {figure(key, value, unit)}")
+        if plans_folder is not None:
+            click.echo(f"wrote {len(report['plans'])} plans to {plans_folder} (`pallet transport "
+                       f"{report['plans'][0]}` tests the first)")
     status = report["summary"].get("status")
     if status in EXIT_CODES:
         click.echo(f"error: {status}: {report['summary'].get('stop_reason')}", err=True)

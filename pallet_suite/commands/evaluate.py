@@ -5,8 +5,8 @@ import json
 
 import click
 
-from pallet_suite.commands.options import (execution_noise_option, planner_options, resolve_planner, scenario_options,
-                                           verify_option)
+from pallet_suite.commands.options import (checked_plan_folder, execution_noise_option, planner_options, resolve_planner,
+                                           save_plans_option, scenario_options, verify_option)
 from pallet_suite.commands.transport import transport_line, transport_option
 
 
@@ -24,8 +24,10 @@ from pallet_suite.commands.transport import transport_line, transport_option
 @click.option("--workers", default=2, show_default=True, type=click.IntRange(1), help="Parallel processes.")
 @click.option("--render", type=click.Path(dir_okay=False), default=None,
               help="Write the first episode as an animated .gif or a .png contact sheet.")
+@save_plans_option
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
-def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_name, workers, render, as_json) -> None:
+def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_name, workers, render, save_plans,
+             as_json) -> None:
     """Run K seeded episodes and report Table II: utilisation, end reasons, length, reward (95 % intervals)."""
     from pallet_suite.commands.paths import output_file
     from pallet_suite.errors import PalletError
@@ -36,6 +38,7 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
         raise PalletError("give the planner to evaluate: --planner NAME (random, dbl, heightmap-min, greedy, ...) "
                           "or --checkpoint DIR")
     output_file(render, "--render", (".gif", ".png"))
+    plans_folder = checked_plan_folder(save_plans, seed, episodes)
     if verify and not checkpoint:
         raise PalletError("--verify applies to a trained planner (--checkpoint); greedy verifies by design")
     planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
@@ -47,6 +50,11 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
     summary, stats = run_evaluation(scenario, planner, episodes, seed=seed, mask=mask_name, workers=workers,
                                     progress=not as_json, env_kwargs=env_kwargs)
     common = common_keys(stats)
+    plans = None
+    if plans_folder is not None:
+        from pallet_suite.plan import write_episode_plans
+
+        plans = [str(p) for p in write_episode_plans(plans_folder, scenario, [(s.seed, s.pile) for s in stats])]
     if render:
         from pallet_suite.envs.animation import write_episode
         from pallet_suite.planners.rollout import run_episode
@@ -56,7 +64,8 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
     if as_json:
         pallets = [{"seed": s.seed, "end_reason": s.end_reason, "utilization": s.utilization,
                     "transport": s.transport} for s in stats] if common["transport_k"] is not None else None
-        click.echo(json.dumps({**summary, **common, **({"transport_pallets": pallets} if pallets else {})}, indent=2))
+        click.echo(json.dumps({**summary, **common, **({"transport_pallets": pallets} if pallets else {}),
+                               **({"plans": plans} if plans is not None else {})}, indent=2))
         return
     click.echo(f"planner {planner.name} on {scenario.name} (mask {mask_name}), {episodes} episodes")
     for key, value in summary.items():
@@ -70,3 +79,5 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
         click.echo(f"  {transport_line(common)}")
     if render:
         click.echo(f"  wrote {render}")
+    if plans is not None:
+        click.echo(f"  wrote {len(plans)} plans to {plans_folder} (`pallet transport {plans[0]}` tests the first)")

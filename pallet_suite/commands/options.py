@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 import math
+from pathlib import Path
 from typing import Callable
 
 import click
@@ -99,6 +100,25 @@ def verify_option(default: int) -> Callable:
     return click.option("--verify", default=default, show_default=True, type=click.IntRange(0),
                         help="Trained planners: physics-check the K most likely actions at each decision and "
                              "play the first that holds (0: the learned planner alone, no simulation).")
+
+
+save_plans_option = click.option(
+    "--save-plans", "save_plans", type=click.Path(file_okay=False), default=None, metavar="DIR",
+    help="Write each pallet built as a plan file DIR/seed-S.json (the boxes, cells and orientations it ended "
+         "with, and DIR/scenario.yaml unless the scenario is a bundled one as it ships), for `pallet transport`, "
+         "`pallet simulate` or `pallet deploy --plan`; files already there are never overwritten.")
+
+
+def checked_plan_folder(folder: str | None, seed: int, episodes: int) -> Path | None:
+    """The --save-plans folder once it can take this run's plans (seeds `seed` .. `seed + episodes - 1`);
+    PalletError (before any work) if it cannot be written or one of them would overwrite a file."""
+    from pallet_suite.commands.paths import output_folder
+    from pallet_suite.plan import check_new_plans
+
+    path = output_folder(folder, "--save-plans")
+    if path is not None:
+        check_new_plans(path, range(seed, seed + episodes))
+    return path
 
 
 def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: str | None, seed: int = 0,

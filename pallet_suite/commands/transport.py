@@ -52,7 +52,7 @@ def transport(plan: str, k: float | None, axis: str, as_json: bool, render: str 
     release) and judge it by EUMOS 40509: permanent deformation < 5 %, elastic < 10 % of the pile's height,
     no layer shift > 2 % of its footprint. Every placement is first settled by the stability oracle; a
     plan that places nothing or collapses on the way is refused. PLAN is a plan file (as `pallet simulate`
-    takes), not an eval or deploy report."""
+    takes), such as `pallet eval` and `pallet deploy` write for every pallet they build (`--save-plans DIR`)."""
     from pallet_suite.commands.paths import output_file
     from pallet_suite.errors import PlanError
     from pallet_suite.physics.transport import ELASTIC_LIMIT, LAYER_SHIFT_LIMIT, PERMANENT_LIMIT, TransportTest

@@ -23,8 +23,10 @@ from __future__ import annotations
 import statistics
 from dataclasses import dataclass, field
 from pallet_suite.errors import PlacementError, PlanError
+from pallet_suite.pallet import PalletState
 from pallet_suite.physics.transport import TRANSPORT_UNSAFE, pallet_verdict
 from pallet_suite.placement.target import END_REASONS, Step, Target, TargetStop
+from pallet_suite.plan import PlanStep
 from pallet_suite.planners.base import Planner
 
 SUMMARY_KEYS = ("target", "episodes", "complete", "success_rate", "mean_utilization", "end_reasons", "placements",
@@ -49,12 +51,13 @@ class Episode:
     steps: list[Step] = field(default_factory=list)
     extra: dict = field(default_factory=dict)
     transport: dict | None = None  # the finished pile's transport verdict (`transport.pallet_verdict`), if tested
+    pile: list[PlanStep] = field(default_factory=list)  # the pallet it ended with, as a plan (`pile_plan`)
 
     def as_dict(self) -> dict:
         return {"episode": self.episode, "seed": self.seed, "end_reason": self.end_reason,
                 "stop_detail": self.stop_detail, "placed": self.placed, "boxes_total": self.boxes_total,
                 "utilization": self.utilization, **({"transport": self.transport} if self.transport else {}),
-                **self.extra}
+                "pile": [step.to_dict() for step in self.pile], **self.extra}
 
 
 def play_episode(target: Target, planner: Planner, seed: int, episode: int = 0) -> Episode:
@@ -104,7 +107,13 @@ def play_episode(target: Target, planner: Planner, seed: int, episode: int = 0) 
     elif end == TRANSPORT_UNSAFE and detail is None:  # the teleport env ended it so: say why
         detail = transport_detail(transport)
     return Episode(episode, seed, end, detail, len(pallet.placed), target.boxes_total(), pallet.utilization,
-                   reward, len(steps), end == "truncated", steps, extra, transport)
+                   reward, len(steps), end == "truncated", steps, extra, transport, pile_plan(pallet))
+
+
+def pile_plan(pallet: PalletState) -> list[PlanStep]:
+    """The boxes on `pallet` in the order they were placed, as plan steps (box, cell, orientation): replayed by
+    `pallet simulate` or tested by `pallet transport`, they rebuild the pile an episode ended with."""
+    return [PlanStep(p.box, (p.cell[0], p.cell[1]), p.orientation) for p in pallet.placed]
 
 
 def transport_detail(verdict: dict) -> str:

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pallet_suite.boxes import Box
 from pallet_suite.envs.palletize import PalletEnv
 from pallet_suite.pallet import PalletState
+from pallet_suite.plan import PlanStep
 from pallet_suite.placement.loop import play_episode
 from pallet_suite.placement.teleport import TeleportTarget
 from pallet_suite.planners.base import Planner
@@ -37,6 +38,7 @@ class EpisodeStats:
     frames: list[PalletState] = field(default_factory=list)
     ending: Ending | None = None
     transport: dict | None = None  # the finished pile's transport verdict, when the scenario asks for one
+    pile: list[PlanStep] = field(default_factory=list)  # the pallet it ended with, as a plan
 
     def as_dict(self) -> dict:
         return {"seed": self.seed, "reward": self.reward, "length": self.length, "utilization": self.utilization,
@@ -62,4 +64,4 @@ def run_episode(env_or_scenario: PalletEnv | Scenario, planner: Planner, seed: i
                         row["verdict"] or {"stable": False, "reason": last.end})
     end = None if episode.end_reason == "truncated" else episode.end_reason
     return EpisodeStats(seed, episode.reward, episode.length, episode.utilization, episode.placed, end,
-                        episode.truncated, target.frames, ending, episode.transport)
+                        episode.truncated, target.frames, ending, episode.transport, episode.pile)

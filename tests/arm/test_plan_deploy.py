@@ -9,6 +9,7 @@ from click.testing import CliRunner
 from pallet_suite.boxes import Box
 from pallet_suite.cli import main
 from pallet_suite.errors import PalletError
+from pallet_suite.plan import load_plan
 
 robosuite = pytest.importorskip("robosuite")
 
@@ -16,8 +17,10 @@ SHIPPED_PLAN = "assets/plans/real_three.json"  # two 12x12x8 cartons on the floo
 HARD8, HARD6 = Box((12, 12, 8), 400, 3), Box((12, 12, 6), 1200, 3)
 
 
-def test_the_arm_replays_the_shipped_plan_in_order():
-    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", SHIPPED_PLAN, "--json"])
+def test_the_arm_replays_the_shipped_plan_in_order(tmp_path):
+    folder = tmp_path / "built"
+    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", SHIPPED_PLAN, "--json",
+                                       "--save-plans", str(folder)])
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout)
     summary, rows = report["summary"], report["placements"]
@@ -27,6 +30,11 @@ def test_the_arm_replays_the_shipped_plan_in_order():
     assert all(r["arm"]["ok"] and r["arm_verdict"]["stable"] for r in rows)
     assert all(r["arm"]["steps"] < 200 for r in rows)  # the default joint executor's timed path (OSC: ~400)
     assert report["episodes"][0]["end_reason"] == "success"
+    # the pile the arm built, written as a plan: the shipped plan's placements, in its scenario of three boxes
+    assert report["plans"] == [str(folder / "seed-0.json")]
+    built_scenario, built = load_plan(report["plans"][0])
+    shipped_scenario, shipped = load_plan(SHIPPED_PLAN)
+    assert built == shipped and list(built_scenario.boxes) == [HARD8, HARD8, HARD6]
 
 
 def test_an_unexecuted_placement_is_reported_and_exits_1(monkeypatch):
