@@ -30,7 +30,7 @@ import numpy as np
 from pallet_suite.masks.geometric import HeuristicMask
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import SettleConfig, StabilityOracle, commit
-from pallet_suite.physics.transport import AXES, TransportTest, pallet_verdict
+from pallet_suite.physics.transport import AXES, TransportTest
 from pallet_suite.scenario import Scenario, load_scenario
 
 PILE_SIZES = (0, 10, 20, 30, 40)
@@ -119,18 +119,20 @@ def _transport_s(state: PalletState, repeats: int) -> dict[str, float]:
 
 def _transport_test_s(state: PalletState, repeats: int) -> dict[str, float]:
     """Seconds of the whole pass/fail test at TRANSPORT_K in all four directions, setup included: "_test" as
-    eval runs it once per pallet (`pallet_verdict`: stops at the first failing direction), "_test_every_direction"
-    each direction run to its verdict; medians of `repeats`, and "_test_passed" (1 or 0) the verdict."""
+    eval runs it once per pallet (`TransportTest.run` with its early exit: setup, then the directions in turn
+    up to the first that fails), "_test_every_direction" each direction run to its verdict; medians of
+    `repeats`, and "_test_passed" (1 or 0) the verdict. One run gives both: the test's pulses are the first
+    ones of the every-direction run, so its time is read when the first direction fails (or at the end)."""
     fast, every, passed = [], [], 0.0
     for _ in range(repeats):
-        start = time.process_time()
-        passed = float(pallet_verdict(state, TRANSPORT_K)["passed"])
-        fast.append(time.process_time() - start)
-        start = time.process_time()
+        start, verdict_s = time.process_time(), None
         test = TransportTest(state)
         for direction in AXES["both"]:
-            test.pulse(TRANSPORT_K, direction, early_exit=True)
+            if not test.pulse(TRANSPORT_K, direction, early_exit=True).passed and verdict_s is None:
+                verdict_s = time.process_time() - start
         every.append(time.process_time() - start)
+        fast.append(every[-1] if verdict_s is None else verdict_s)
+        passed = float(verdict_s is None)
     return {"_test": statistics.median(fast), "_test_every_direction": statistics.median(every),
             "_test_passed": passed}
 

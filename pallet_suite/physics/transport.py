@@ -17,11 +17,10 @@ pile far less than the pulse and is not simulated (the pile is left to come to r
 
 Cost: with every box free, a pile of 40 forms one contact island, and at k = mu most of its contacts sit
 at their friction limit, where MuJoCo's Newton solver spends a step updating its Hessian's factor per
-contact. Two things halve the test without changing a verdict: the scene lists the boxes in a
-minimum-degree order (`scene_order`, less fill-in for those updates) and steps 3 ms instead of the
-oracle's 2 ms (TIMESTEP). Both were checked against the plain order at 2 ms on the case table, the
-benchmark's piles and greedy's `real` and `paper` piles: the same verdicts, and the same k-values where
-they were compared (the case table, the smaller benchmark piles, the `real` piles).
+contact. The scene lists the boxes in a minimum-degree order (`scene_order`), which leaves less fill-in
+for those updates and changes nothing but rounding. A 3 ms step (a third fewer steps) is not safe: it
+kept the case table's k-values along x, but the 24-in column of light boxes then failed 0.10 g in +x
+and +y (a layer shift of 2.0 %) and 0.25 g in +y, which it passes at 2 ms.
 
 The criteria, on the pile's own measures (scenario units; boxes' x-y displacement relative to the
 platform, measured from the pile at rest before the pulse):
@@ -45,22 +44,17 @@ from pallet_suite.errors import PalletError
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.measure import PileMeasure
 from pallet_suite.physics.oracle import SCENES_KEPT, CheckScene, StabilityOracle, Verdict, commit
-from pallet_suite.physics.scene import GRAVITY
+from pallet_suite.physics.scene import GRAVITY, TIMESTEP
 from pallet_suite.scenario import TRANSPORT_K, Noise, Scenario
 
 RISE_S, DWELL_S, RELEASE_S = 0.05, 0.3, 0.1
 # After the pulse the pile is left to come to rest: 0.3 s at most left a 24-in column of light boxes
 # still rocking back at 0.25 g (its permanent lean read 0.05 g low); 0.5 s lets it settle. A pile the
 # pulse did not move is calm at once after the release, so the rest ends at its second calm check
-# (18 ms) instead of a fixed 0.1 s: a fifth of a passing pulse's steps.
+# (20 ms) instead of a fixed 0.1 s: a fifth of a passing pulse's steps.
 REST_MIN_S, REST_MAX_S = 0.0, 0.5
 PRE_SETTLE_MAX_S = 0.5                     # before it: the pile, every box free, settled to rest
-# The test's own step, 1.5 times the oracle's 2 ms: two thirds of the steps for the same simulated time.
-# Verdicts and k-values were the same on the case table, the benchmark's piles and greedy's `real` piles;
-# 4 ms was not (the case table's two columns of 12x6x6 boxes passed 0.30 g, which they fail at 2 and 3 ms).
-# MuJoCo holds a constraint's time constant to at least two steps, so the lids' 4 ms friction reads as 6 ms.
-TIMESTEP = 0.003
-CHECK_EVERY = 3                            # steps between measurements (9 ms)
+CHECK_EVERY = 5                            # steps between measurements (10 ms)
 ELASTIC_LIMIT, PERMANENT_LIMIT, LAYER_SHIFT_LIMIT = 0.10, 0.05, 0.02
 K_MAX, K_STEP = TRANSPORT_K.high, 0.05     # the k-value's range and resolution, in g
 DIRECTIONS = {"+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
@@ -315,16 +309,14 @@ def scene_order(state: PalletState) -> np.ndarray:
 
 
 def _pile_scene(state: PalletState, order: np.ndarray) -> CheckScene:
-    """A CheckScene with every box of `state` free, listed in `order` (pile indices), stepping TIMESTEP: the
-    last of them takes the new box's place (row -1)."""
+    """A CheckScene with every box of `state` free, listed in `order` (pile indices): the last of them takes
+    the new box's place (row -1)."""
     rest, bottom_up = PalletState(state.scenario), sorted(int(i) for i in order[:-1])
     bottom_up.sort(key=lambda i: state.placed[i].cell[2])  # added as a pile is built, so its heightmap holds
     for index in bottom_up:
         rest.add(state.placed[index], state.poses[index])
     position = {index: row for row, index in enumerate(bottom_up)}
-    scene = CheckScene(rest, state.placed[order[-1]], [position[int(i)] for i in order[:-1]], [])
-    scene.model.opt.timestep = TIMESTEP
-    return scene
+    return CheckScene(rest, state.placed[order[-1]], [position[int(i)] for i in order[:-1]], [])
 
 
 _VERDICTS: OrderedDict[tuple, dict] = OrderedDict()
@@ -342,14 +334,14 @@ def pallet_verdict(state: PalletState, k: float, axis: str = "both") -> dict:
     pile already, so each pile is tested once.
     """
     key = (tuple(state.placed), state.poses.tobytes(), k, axis)
-    verdict = _VERDICTS.pop(key, None) or _pallet_verdict(state, k, axis)
+    verdict = _VERDICTS.pop(key, None) or _judge_pallet(state, k, axis)
     _VERDICTS[key] = verdict
     if len(_VERDICTS) > SCENES_KEPT:
         _VERDICTS.popitem(last=False)
     return dict(verdict)
 
 
-def _pallet_verdict(state: PalletState, k: float, axis: str) -> dict:
+def _judge_pallet(state: PalletState, k: float, axis: str) -> dict:
     """`pallet_verdict` without its memory."""
     start = time.perf_counter()
     try:

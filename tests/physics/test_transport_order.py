@@ -25,3 +25,12 @@ def test_results_are_reported_by_pile_index_whatever_the_scene_order() -> None:
     assert not tipped.passed and 0 not in tipped.displaced and set(tipped.displaced) <= {1, 2, 3, 4}
     assert tipped.peak_displacement[0] < 0.1 < tipped.peak_displacement[4]
     assert np.abs(tipped.poses[0, :2] - rested[0, :2]).max() < 0.01
+
+
+def test_the_column_holds_below_its_tipping_point_in_every_direction() -> None:
+    """A 24-in column of 6-in light boxes tips near 0.25 g (width over height); below that it must hold in
+    each of the four directions (a 3 ms step let its top box creep off at 0.1 g in +x and +y)."""
+    column = pile(*[(LIGHT, (9, 9), 0)] * 4)
+    for k in (0.1, 0.2):
+        result = column.run(k, "both")
+        assert result.passed and len(result.directions) == 4, [d.as_dict()["failed"] for d in result.directions]
