@@ -44,7 +44,7 @@ def _contact(pallet: PalletState, x: int, y: int, extent: tuple[int, int, int], 
 def reference(encoder: OptionEncoder, pallet: PalletState, box: Box,
               orientation: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """(channels, fits, greedy terms) of one option, corner by corner (see `pallet_suite.cells`)."""
-    scenario, scales = pallet.scenario, encoder.scales
+    scales = encoder.scales
     length, width, height = pallet.shape
     lx, ly, lz = extent = pallet.extent(box, orientation)
     step = encoder.context(pallet).step
