@@ -136,7 +136,8 @@ class OptionEncoder:
                    + touching[:, :, -1, -1]) / 4
         count = np.maximum(footprint.count, 1)
         mean_rig, mean_den = footprint.touched_sum(np.stack([context.top_rigidity, context.top_density])) / count
-        min_rig = np.where(touching, sliding_window_view(context.top_rigidity, (lx, ly)), np.inf).min(axis=(2, 3))
+        tops = np.where(touching, sliding_window_view(context.top_rigidity, (lx, ly)), np.inf)
+        min_rig = tops.reshape(*tops.shape[:2], -1).min(axis=2)  # one contiguous axis: the same minimum, faster
         col_min = window_min(context.column_min, (lx, ly))
         rs = self.scales.rigidity
         out = np.stack([np.where(floor, 1.0, corners)]

@@ -182,9 +182,18 @@ def window_sum(values: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 def window_min(values: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Minimum of `values` (2-D) over every size[0] x size[1] window (one axis at a time)."""
-    rows = sliding_window_view(values, size[0], axis=0).min(axis=-1)
-    return sliding_window_view(rows, size[1], axis=1).min(axis=-1)
+    """Minimum of `values` (2-D) over every size[0] x size[1] window (one axis at a time, shifted slices)."""
+    lx, ly = size
+    n, m = values.shape[0] - lx + 1, values.shape[1] - ly + 1
+    if n < 1 or m < 1:
+        raise ValueError(f"a {lx}x{ly} window does not fit in {values.shape[0]}x{values.shape[1]}")
+    rows = values[:n].copy()
+    for i in range(1, lx):
+        np.minimum(rows, values[i:i + n], out=rows)
+    out = rows[:, :m].copy()
+    for j in range(1, ly):
+        np.minimum(out, rows[:, j:j + m], out=out)
+    return out
 
 
 def cell_terms(pallet: PalletState, extent: tuple[int, int, int], drop: np.ndarray,
