@@ -7,7 +7,7 @@ robosuite and the real cell sit in one table:
 - `complete`: pallets that ended "success"; `success_rate`: that share; `mean_utilization`. With a
   scenario that names a transport test (`transport: {k: ...}`) a pallet with every box placed is a
   success only if it passes that test; otherwise it ends "transport_unsafe" (`TRANSPORT_UNSAFE`).
-- `end_reasons`: how many episodes ended for each reason (`END_REASONS`, and "transport_unsafe").
+- `end_reasons`: how many episodes ended for each reason (`END_REASONS`).
 - `placements`: placements carried out or attempted; `collisions`, `unreachable`: how many of
   them ended that way.
 - `agreement_rate`: share of judged placements where the teleport verdict matches the arm's
@@ -140,7 +140,7 @@ def summarize_episodes(target: str, episodes: list[Episode]) -> dict:
     steps = [s for e in episodes for s in e.steps]
     judged = [s for s in steps if s.teleport_stable is not None and s.arm_stable is not None]
     seconds = [s.seconds for s in steps if s.seconds is not None]
-    reasons = {reason: sum(e.end_reason == reason for e in episodes) for reason in (*END_REASONS, TRANSPORT_UNSAFE)}
+    reasons = {reason: sum(e.end_reason == reason for e in episodes) for reason in END_REASONS}
     n = len(episodes)
     return {
         "target": target, "episodes": n, "complete": reasons["success"],

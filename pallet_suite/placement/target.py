@@ -16,7 +16,7 @@ from pallet_suite.planners.base import Placement, PlanningState
 
 # Why an episode ended; the same words on every target.
 END_REASONS = {
-    "success": "every box placed and every placed box judged stable",
+    "success": "every box placed and every placed box judged stable (with a transport test, the pile passes it)",
     "infeasible": "no feasible cell for the chosen box (the planner or the env's mask found none)",
     "unstable": "a placed box (or the pile under it) failed the stability verdict",
     "unreachable": "the arm cannot carry the placement out without touching the pile (refused before moving)",
@@ -26,6 +26,7 @@ END_REASONS = {
     "refused": "the cell could not trust an input (a tag, a pose, the plan) and refused before moving",
     "safe_stop": "a fault stopped the cell (drives quick-stopped, valve off; see the cell's status and read-back)",
     "truncated": "the step limit was reached",
+    "transport_unsafe": "every box placed and stable, but the pile fails the scenario's transport test (EUMOS 40509)",
 }
 
 

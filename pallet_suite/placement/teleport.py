@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pallet_suite.envs.palletize import PalletEnv
 from pallet_suite.pallet import PalletState
+from pallet_suite.physics.transport import TRANSPORT_UNSAFE
 from pallet_suite.placement.target import Step, Target
 from pallet_suite.planners.base import Placement, PlanningState
 
@@ -41,7 +42,8 @@ class TeleportTarget(Target):
         if end == "success":
             end = None  # the loop sees the last box placed: state() says there is nothing left
         verdict = info["verdict"]
-        return Step(placed=end is None and verdict is not None, end=end, reward=reward,
+        placed = end in (None, TRANSPORT_UNSAFE) and verdict is not None  # an unsafe pile's last box is down
+        return Step(placed=placed, end=end, reward=reward,
                     teleport_stable=None if verdict is None else bool(verdict["stable"]),
                     row={"box": None if box is None else box.to_dict(), "chosen_cell": list(info["chosen_cell"]),
                          "used_cell": None if info["used_cell"] is None else list(info["used_cell"]),

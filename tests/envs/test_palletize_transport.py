@@ -5,9 +5,11 @@ from __future__ import annotations
 import pytest
 
 from pallet_suite.envs.palletize import PalletEnv
+from pallet_suite.evaluation import common_keys
 from pallet_suite.placement.loop import play_episode, summarize_episodes
 from pallet_suite.placement.teleport import TeleportTarget
 from pallet_suite.planners.base import Placement, Planner, PlanningState
+from pallet_suite.planners.rollout import run_episode
 from pallet_suite.scenario import parse_scenario
 from tests.physics.test_transport import LIGHT, cases_scenario
 
@@ -67,5 +69,7 @@ def test_the_loop_counts_a_full_pallet_a_success_only_if_it_passes(k: float | No
         assert episode.transport is None and summary["transport_safe_complete"] is None
     else:
         assert summary["transport_safe_complete"] == summary["success_rate"]
+    assert all(step.placed for step in episode.steps)  # an unsafe pile's last box is down too
+    assert common_keys([run_episode(four_light_boxes(k), Cells(COLUMN), seed=0)])["end_reasons"] == {end: 1}
     if end == "transport_unsafe":
         assert "fails the transport test at 0.5 g" in episode.stop_detail
