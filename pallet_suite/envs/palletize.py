@@ -24,8 +24,9 @@ Episodes end with "infeasible" (no feasible cell), "unstable" (the oracle's verd
 (every box placed), and are truncated after `max_steps` steps (default: 2 x the number of boxes). With
 a scenario that names a transport test (`transport: {k: ...}`) every box placed is a success only if
 the finished pile passes it (`pallet_suite.physics.transport.pallet_verdict`); otherwise the episode
-ends "transport_unsafe" (the last box's reward is kept: it was placed and stable). That last step's
-info carries the verdict as `transport`.
+ends "transport_unsafe", and that last step's reward takes back what the pallet's boxes earned (an
+unsafe pallet returns nothing, so training learns to pack for the test). That last step's info
+carries the verdict as `transport`.
 
 Rendering: `render_mode="rgb_array"` makes `render()` return the pile as an H x W x 3 uint8 picture
 (`render_size`, MuJoCo's offscreen render in the shared colours of `pallet_suite.render`, or a
@@ -233,6 +234,8 @@ class PalletEnv(gym.Env):
         k = self.scenario.transport_k
         transport = pallet_verdict(self.state, k) if done and k is not None else None
         end = None if not done else "success" if transport is None or transport["passed"] else TRANSPORT_UNSAFE
+        if end == TRANSPORT_UNSAFE:
+            reward -= self.state.utilization  # every placed box's V_box / V_pallet, this one's included
         return self._finish(reward, end, done, slot=slot, chosen=(x, y), used=used, verdict=verdict,
                             transport=transport)
 

@@ -41,21 +41,26 @@ class Cells(Planner):
 
 
 def run_env(k: float | None, cells: list[tuple[int, int]]) -> dict:
+    """The last step's info, with the episode's return and the pallet's utilisation added."""
     env = PalletEnv(scenario=four_light_boxes(k), mask="heuristic")
     env.reset(seed=0)
+    total = 0.0
     for cell in cells:
-        *_, terminated, _, info = env.step((0, 0, *cell))
+        _, reward, terminated, _, info = env.step((0, 0, *cell))
+        total += reward
     assert terminated and info["placed"] == 4 and info["used_cell"] == cell
-    return info
+    return {**info, "return": total, "utilization": env.state.utilization}
 
 
 def test_the_env_ends_a_full_pallet_that_fails_transport_as_transport_unsafe() -> None:
     column = run_env(0.5, COLUMN)
     assert column["end_reason"] == "transport_unsafe" and not column["transport"]["passed"]
+    assert column["return"] == pytest.approx(0.0, abs=1e-12) and column["utilization"] > 0  # worth nothing
     layer = run_env(0.5, LAYER)
     assert layer["end_reason"] == "success" and layer["transport"]["passed"]
     plain = run_env(None, COLUMN)
     assert plain["end_reason"] == "success" and "transport" not in plain
+    assert layer["return"] == pytest.approx(layer["utilization"]) == plain["return"]
 
 
 @pytest.mark.parametrize("k, end", [(0.5, "transport_unsafe"), (0.2, "success"), (None, "success")])
