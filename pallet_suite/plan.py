@@ -117,12 +117,25 @@ def episode_plan_path(folder: str | Path, seed: int) -> Path:
     return Path(folder) / f"seed-{seed}.json"
 
 
-def check_new_plans(folder: str | Path, seeds: Sequence[int], option: str = "--save-plans") -> None:
-    """PalletError if writing the plans of `seeds` into `folder` would overwrite a file (an earlier run's)."""
+def check_new_plans(folder: str | Path, scenario: Scenario, seeds: Sequence[int], option: str = "--save-plans") -> None:
+    """PalletError if writing the plans of `seeds` on `scenario` into `folder` would overwrite a file: an earlier
+    run's plan, or its scenario file where this run's differs (the earlier plans would then name this one)."""
     taken = [path for path in map(functools.partial(episode_plan_path, folder), seeds) if path.exists()]
     if taken:
         raise PalletError(f"{option} {folder}: {taken[0]} already exists (an earlier run's plan); give an empty or "
                           f"new folder, nothing is overwritten")
+    text, scenario_file = _scenario_text(scenario), Path(folder) / SCENARIO_FILE
+    if text is not None and scenario_file.exists() and not (scenario_file.is_file()
+                                                            and scenario_file.read_bytes() == text):
+        raise PalletError(f"{option} {folder}: {scenario_file} already exists with another scenario (an earlier "
+                          f"run's); give an empty or new folder, nothing is overwritten")
+
+
+def _scenario_text(scenario: Scenario) -> bytes | None:
+    """The scenario file written beside plans on `scenario`; None for a bundled preset as it ships (named)."""
+    if scenario.name in preset_names() and load_scenario(preset=scenario.name).to_dict() == scenario.to_dict():
+        return None
+    return yaml.safe_dump(scenario.to_dict(), sort_keys=False).encode()
 
 
 def write_episode_plans(folder: str | Path, scenario: Scenario, piles: Sequence[tuple[int, Sequence[PlanStep]]]
@@ -130,15 +143,15 @@ def write_episode_plans(folder: str | Path, scenario: Scenario, piles: Sequence[
     """Write each (seed, pile) as the plan file `seed-<seed>.json` in `folder`, atomically: the pallet an episode
     ended with, which `pallet transport` tests and `pallet simulate` or `pallet deploy --plan` rebuild. A
     scenario other than a bundled preset as it ships (a file, or a preset changed by an option) goes beside
-    the plans as `scenario.yaml`, so each plan names exactly the scenario it was built in."""
+    the plans as `scenario.yaml`, so each plan names exactly the scenario it was built in (`check_new_plans`
+    first refuses a folder where that would overwrite anything)."""
     folder = Path(folder)
-    bundled = scenario.name in preset_names() and load_scenario(preset=scenario.name).to_dict() == scenario.to_dict()
-    scenario_file = None if bundled else SCENARIO_FILE
-    if scenario_file is not None:
-        text = yaml.safe_dump(scenario.to_dict(), sort_keys=False).encode()
-        atomic_write(folder / scenario_file, lambda handle: handle.write(text))
+    text = _scenario_text(scenario)
+    scenario_file = None if text is None else SCENARIO_FILE
+    if text is not None:
+        atomic_write(folder / SCENARIO_FILE, lambda handle: handle.write(text))
     written = []
     for seed, steps in piles:
-        text = (json.dumps(plan_to_dict(scenario, steps, scenario_file), indent=1) + "\n").encode()
-        written.append(atomic_write(episode_plan_path(folder, seed), lambda handle, text=text: handle.write(text)))
+        plan = (json.dumps(plan_to_dict(scenario, steps, scenario_file), indent=1) + "\n").encode()
+        written.append(atomic_write(episode_plan_path(folder, seed), lambda handle, plan=plan: handle.write(plan)))
     return written

@@ -1,7 +1,13 @@
 """Torch code of the project reuses freed memory: a large tensor allocated again after one is freed costs no
 page faults (each fault is the kernel zeroing a fresh page: the per-cell networks' layers made 20k+ per step)."""
+import platform
 import subprocess
 import sys
+
+import pytest
+
+# the setting is glibc's (mallopt); elsewhere the module leaves the allocator alone and says so
+pytestmark = pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="glibc's malloc settings only")
 
 PROBE = """
 import resource, {module}, torch

@@ -5,7 +5,7 @@ checked before the confirmation prompt, so a bad one is one line and exit 2 with
 A run that does not complete exits non-zero after its report: 3 after a safe stop, 4 when a stop
 was commanded but a device's read-back did not confirm it (`stop_unconfirmed`), 1 when refused or
 when the built pile does not hold (`unstable`), 1 when `--record` was asked for and robosuite saved no demo, 1 when a `--plan` placement was not
-executed. `--plan FILE` replays a plan file on either target instead of a planner; the plan is
+executed, 1 when `--save-plans` could not write the built pallets' plans (after the report). `--plan FILE` replays a plan file on either target instead of a planner; the plan is
 checked as `pallet simulate` checks it before the robot starts, and its scenario is the run's; on
 the cell the plan's pile must also hold under physics, or nothing moves.
 """
@@ -31,6 +31,7 @@ if TYPE_CHECKING:
 EXIT_CODES = {"safe_stop": 3, "refused": 1, "unstable": 1, "stop_unconfirmed": 4}
 NO_DEMO_EXIT = 1
 PLAN_INCOMPLETE_EXIT = 1
+PLANS_NOT_WRITTEN_EXIT = 1
 # Units of the text report's figures: a unit word in the key (`duration_s`, `plan_latency_ms_median`), the keys
 # named here, and the keys in the scenario's length unit.
 UNIT_WORDS = ("mm", "ms", "deg", "s")
@@ -145,7 +146,6 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
            no_pile_check, picture, yes, save_plans, as_json) -> None:
     """Check plans with a robot: in robosuite (arm physics) or on the cell over CAN."""
     verify = verify if checkpoint else 0  # --verify concerns trained planners; greedy checks by design
-    plans_folder = checked_plan_folder(save_plans, seed, episodes)
     plan = None
     if plan_file is not None:
         from pallet_suite.planners.plan_replay import PlanPlanner
@@ -169,6 +169,7 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
                 order, planner = arrival_order(scenario.boxes, plan), PlanPlanner(plan)
             else:
                 planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
+            plans_folder = checked_plan_folder(save_plans, scenario, seed, episodes)
             report = run_robosuite_deploy(scenario, planner, episodes=episodes, seed=seed, robot=robot,
                                           video=video, record=record, progress=not as_json, controller=controller,
                                           video_settings=settings, verbose=verbose, arrival_order=order)
@@ -188,6 +189,7 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
             total = len(plan) if plan is not None else len(scenario.boxes)
             fault = FaultPlan.parse(inject_fault).within(total) if inject_fault else None
             check_inputs(scenario, camera, dry_run, can_log, calibration, registry, fault, plan)
+            plans_folder = checked_plan_folder(save_plans, scenario, seed, episodes)
             if plan is not None:
                 from pallet_suite.planners.plan_replay import require_stable_plan
 
@@ -202,7 +204,10 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
                                          can_interface=bus.interface, can_channel=bus.channel, bitrate=bus.bitrate,
                                          fault=fault, picture=picture, judge=not no_pile_check, episodes=episodes)
     if plans_folder is not None:
-        report["plans"] = save_built_plans(plans_folder, scenario, report["episodes"])
+        try:
+            report["plans"] = save_built_plans(plans_folder, scenario, report["episodes"])
+        except OSError as exc:  # the report still comes out, then the error
+            report["plans_error"] = f"--save-plans {plans_folder}: {exc}"
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
@@ -211,7 +216,7 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
         unit = unit_symbol(scenario.unit)
         for key, value in report["summary"].items():
             click.echo(f"{key:32s} {figure(key, value, unit)}")
-        if plans_folder is not None:
+        if report.get("plans"):
             click.echo(f"wrote {len(report['plans'])} plans to {plans_folder} (`pallet transport "
                        f"{report['plans'][0]}` tests the first)")
     status = report["summary"].get("status")
@@ -224,3 +229,6 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
     if report["summary"].get("plan_not_executed"):
         click.echo(f"error: --plan {plan_file}: {report['summary']['plan_not_executed']}", err=True)
         ctx.exit(PLAN_INCOMPLETE_EXIT)
+    if report.get("plans_error"):
+        click.echo(f"error: {report['plans_error']}", err=True)
+        ctx.exit(PLANS_NOT_WRITTEN_EXIT)

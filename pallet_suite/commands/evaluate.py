@@ -38,7 +38,7 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
         raise PalletError("give the planner to evaluate: --planner NAME (random, dbl, heightmap-min, greedy, ...) "
                           "or --checkpoint DIR")
     output_file(render, "--render", (".gif", ".png"))
-    plans_folder = checked_plan_folder(save_plans, seed, episodes)
+    plans_folder = checked_plan_folder(save_plans, scenario, seed, episodes)
     if verify and not checkpoint:
         raise PalletError("--verify applies to a trained planner (--checkpoint); greedy verifies by design")
     planner = resolve_planner(scenario, planner_name, checkpoint, seed=seed, verify=verify)
@@ -50,11 +50,14 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
     summary, stats = run_evaluation(scenario, planner, episodes, seed=seed, mask=mask_name, workers=workers,
                                     progress=not as_json, env_kwargs=env_kwargs)
     common = common_keys(stats)
-    plans = None
+    plans, plans_error = None, None
     if plans_folder is not None:
         from pallet_suite.plan import write_episode_plans
 
-        plans = [str(p) for p in write_episode_plans(plans_folder, scenario, [(s.seed, s.pile) for s in stats])]
+        try:
+            plans = [str(p) for p in write_episode_plans(plans_folder, scenario, [(s.seed, s.pile) for s in stats])]
+        except OSError as exc:  # the report still comes out, then the error
+            plans_error = f"--save-plans {plans_folder}: {exc}"
     if render:
         from pallet_suite.envs.animation import write_episode
         from pallet_suite.planners.rollout import run_episode
@@ -65,7 +68,9 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
         pallets = [{"seed": s.seed, "end_reason": s.end_reason, "utilization": s.utilization,
                     "transport": s.transport} for s in stats] if common["transport_k"] is not None else None
         click.echo(json.dumps({**summary, **common, **({"transport_pallets": pallets} if pallets else {}),
-                               **({"plans": plans} if plans is not None else {})}, indent=2))
+                               **({"plans": plans} if plans is not None else {}),
+                               **({"plans_error": plans_error} if plans_error else {})}, indent=2))
+        plans_failed(plans_error)
         return
     click.echo(f"planner {planner.name} on {scenario.name} (mask {mask_name}), {episodes} episodes")
     for key, value in summary.items():
@@ -81,3 +86,11 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
         click.echo(f"  wrote {render}")
     if plans is not None:
         click.echo(f"  wrote {len(plans)} plans to {plans_folder} (`pallet transport {plans[0]}` tests the first)")
+    plans_failed(plans_error)
+
+
+def plans_failed(error: str | None) -> None:
+    """After the report: the --save-plans plans that could not be written, as an error line and exit 1."""
+    if error:
+        click.echo(f"error: {error}", err=True)
+        raise click.exceptions.Exit(1)

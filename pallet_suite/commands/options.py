@@ -109,15 +109,15 @@ save_plans_option = click.option(
          "`pallet simulate` or `pallet deploy --plan`; files already there are never overwritten.")
 
 
-def checked_plan_folder(folder: str | None, seed: int, episodes: int) -> Path | None:
-    """The --save-plans folder once it can take this run's plans (seeds `seed` .. `seed + episodes - 1`);
-    PalletError (before any work) if it cannot be written or one of them would overwrite a file."""
+def checked_plan_folder(folder: str | None, scenario: Scenario, seed: int, episodes: int) -> Path | None:
+    """The --save-plans folder once it can take this run's plans on `scenario` (seeds `seed` .. `seed + episodes
+    - 1`); PalletError (before any work) if it cannot be written or a plan would overwrite a file."""
     from pallet_suite.commands.paths import output_folder
     from pallet_suite.plan import check_new_plans
 
     path = output_folder(folder, "--save-plans")
     if path is not None:
-        check_new_plans(path, range(seed, seed + episodes))
+        check_new_plans(path, scenario, range(seed, seed + episodes))
     return path
 
 

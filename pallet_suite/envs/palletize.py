@@ -25,7 +25,7 @@ Episodes end with "infeasible" (no feasible cell), "unstable" (the oracle's verd
 a scenario that names a transport test (`transport: {k: ...}`) every box placed is a success only if
 the finished pile passes it (`pallet_suite.physics.transport.pallet_verdict`); otherwise the episode
 ends "transport_unsafe", and that last step's reward takes back what the pallet's boxes earned (an
-unsafe pallet returns nothing, so training learns to pack for the test). That last step's info
+unsafe pallet's undiscounted return is nothing, so training learns to pack for the test). That last step's info
 carries the verdict as `transport`.
 
 Rendering: `render_mode="rgb_array"` makes `render()` return the pile as an H x W x 3 uint8 picture

@@ -286,7 +286,9 @@ class TransportTest:
 
 def scene_order(state: PalletState) -> np.ndarray:
     """Pile indices in the order the transport scene lists the boxes: a minimum-degree order of the graph of
-    boxes that touch (their cells' closed extents meet), the box to eliminate first listed last.
+    boxes that touch (their cells' closed extents meet), the box to eliminate first listed last. That box
+    takes the scene's new-box row, whose supporters the scene finds among the others, so it is one that no
+    box rests on (the last placed qualifies): a supporter there would be missing from the boxes above it.
 
     The order changes no physics, only the cost of a step: the Newton solver factorises its Hessian from the
     last degree of freedom up, and with every box in one contact island most of a step is rank-one updates of
@@ -297,9 +299,12 @@ def scene_order(state: PalletState) -> np.ndarray:
     high = low + np.array([p.extent for p in state.placed])
     touching = np.all((low[:, None, :] <= high[None, :, :]) & (low[None, :, :] <= high[:, None, :]), axis=2)
     neighbours = [set(np.flatnonzero(row)) - {i} for i, row in enumerate(touching)]
+    resting_on = ((low[None, :, 2] == high[:, None, 2]) & np.all((low[None, :, :2] < high[:, None, :2])
+                                                                  & (low[:, None, :2] < high[None, :, :2]), axis=2))
     left, eliminated = set(range(len(neighbours))), []
     while left:
-        box = min(left, key=lambda i: (len(neighbours[i] & left), -i))  # ties: the latest placed
+        eligible = left if eliminated else {i for i in left if not resting_on[i].any()}
+        box = min(eligible, key=lambda i: (len(neighbours[i] & left), -i))  # ties: the latest placed
         joined = neighbours[box] & left
         for other in joined:
             neighbours[other] |= joined - {other}
@@ -330,15 +335,16 @@ def pallet_verdict(state: PalletState, k: float, axis: str = "both") -> dict:
     Only the verdict is wanted, so the test stops at the first failing direction (`TransportTest.run`'s
     early exit). A pallet with no box, or whose pile does not stand once every box is simulated, is not
     transport-safe: "passed" False with the reason. The last few verdicts are kept by pile: the env and
-    the placement loop both judge a finished pallet, and a transport-aware planner has often tested that
-    pile already, so each pile is tested once.
+    the placement loop both judge a finished pallet, and a transport-aware planner that placed it exactly
+    (no execution noise) has tested that pile already, so each pile is tested once.
     """
-    key = (tuple(state.placed), state.poses.tobytes(), k, axis)
+    # the scenario is part of the key: its friction and crush decide the verdict on the same poses
+    key = (state.scenario, tuple(state.placed), state.poses.tobytes(), k, axis)
     verdict = _VERDICTS.pop(key, None) or _judge_pallet(state, k, axis)
     _VERDICTS[key] = verdict
     if len(_VERDICTS) > SCENES_KEPT:
         _VERDICTS.popitem(last=False)
-    return dict(verdict)
+    return {**verdict, "failed": list(verdict["failed"])}
 
 
 def _judge_pallet(state: PalletState, k: float, axis: str) -> dict:

@@ -59,3 +59,30 @@ def test_an_earlier_runs_plan_is_never_overwritten(tmp_path, monkeypatch):
     assert result.exit_code == 2
     assert "seed-101.json already exists" in result.output and "nothing is overwritten" in result.output
     assert (folder / "seed-101.json").read_text() == "kept" and not (folder / "seed-100.json").exists()
+
+
+def test_another_runs_scenario_file_is_never_replaced(tmp_path):
+    folder = tmp_path / "plans"
+    first = CliRunner().invoke(main, EVAL[:5] + ["--episodes", "1", "--seed", "100", "--workers", "1",
+                                                 "--transport-k", "0.4", "--save-plans", str(folder)])
+    assert first.exit_code == 0, first.output
+    kept = (folder / SCENARIO_FILE).read_bytes()
+    other = CliRunner().invoke(main, EVAL[:5] + ["--episodes", "1", "--seed", "101", "--workers", "1",
+                                                 "--transport-k", "0.3", "--save-plans", str(folder)])
+    assert other.exit_code == 2 and "already exists with another scenario" in other.output
+    assert (folder / SCENARIO_FILE).read_bytes() == kept and not (folder / "seed-101.json").exists()
+    same = CliRunner().invoke(main, EVAL[:5] + ["--episodes", "1", "--seed", "101", "--workers", "1",
+                                                "--transport-k", "0.4", "--save-plans", str(folder)])
+    assert same.exit_code == 0 and load_plan(folder / "seed-101.json")[0].transport_k == 0.4
+
+
+def test_plans_that_cannot_be_written_come_after_the_report_as_an_error(tmp_path, monkeypatch):
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("pallet_suite.plan.write_episode_plans", full_disk)
+    result = CliRunner().invoke(main, EVAL + ["--save-plans", str(tmp_path / "plans")])
+    assert result.exit_code == 1
+    report = json.loads(result.stdout)
+    assert report["episodes"] == 2 and "No space left on device" in report["plans_error"]
+    assert "error: --save-plans" in result.stderr

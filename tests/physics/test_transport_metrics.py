@@ -45,6 +45,21 @@ def test_a_pallets_verdict_stops_at_the_first_failing_direction() -> None:
     assert not empty["passed"] and "empty" in empty["reason"]
 
 
+def test_a_remembered_verdict_belongs_to_its_scenario() -> None:
+    """The same box in the same pose on a slipperier pallet slides at 0.5 g: the verdict kept for the first
+    scenario must not answer for the second, and a caller changing a verdict changes no remembered one."""
+    holds = pallet_verdict(pile((HEAVY, (9, 9), 0)).state, 0.5)
+    data = SCENARIO.to_dict()
+    data["physics"]["friction"] = {"box_box": 0.5, "box_pallet": 0.3}
+    state = pile((HEAVY, (9, 9), 0)).state
+    slippery = state.copy()
+    slippery.scenario = parse_scenario(data)
+    assert holds["passed"] and not pallet_verdict(slippery, 0.5)["passed"]
+    failing = pallet_verdict(slippery, 0.5)
+    failing["failed"].append("edited")
+    assert "edited" not in pallet_verdict(slippery, 0.5)["failed"]
+
+
 def test_the_summary_shares_count_tested_pallets() -> None:
     assert {"transport_k", "transport_safe", "transport_safe_complete", "transport_s_per_pallet"} <= set(SUMMARY_KEYS)
     verdicts = [{"k": 0.5, "passed": p, "seconds": s} for p, s in ((True, 1.0), (True, 3.0), (False, 2.0))]

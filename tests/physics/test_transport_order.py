@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from pallet_suite.physics.transport import scene_order
+from pallet_suite.random_piles import random_grid_pile
+from pallet_suite.scenario import load_scenario
 from tests.physics.test_transport import HEAVY, LIGHT, pile
 
 
@@ -34,3 +36,17 @@ def test_the_column_holds_below_its_tipping_point_in_every_direction() -> None:
     for k in (0.1, 0.2):
         result = column.run(k, "both")
         assert result.passed and len(result.directions) == 4, [d.as_dict()["failed"] for d in result.directions]
+
+
+def test_the_scene_s_new_box_row_holds_a_box_nothing_rests_on() -> None:
+    """The scene finds the supporters of every box but its last row among the others, so that row must not
+    support anything; on these random piles the minimum degree alone would pick a box another rests on."""
+    def overlap(a, b) -> bool:
+        return all(a.cell[i] < b.cell[i] + b.extent[i] and b.cell[i] < a.cell[i] + a.extent[i] for i in (0, 1))
+
+    for seed in (14, 22, 37):
+        state, _ = random_grid_pile(load_scenario("paper"), 20, np.random.default_rng(seed))
+        order = scene_order(state)
+        last = state.placed[order[-1]]
+        assert sorted(order) == list(range(len(state.placed)))
+        assert not any(p.cell[2] == last.top and overlap(p, last) for p in state.placed), seed
