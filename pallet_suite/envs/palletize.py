@@ -24,9 +24,10 @@ Episodes end with "infeasible" (no feasible cell), "unstable" (the oracle's verd
 (every box placed), and are truncated after `max_steps` steps (default: 2 x the number of boxes). With
 a scenario that names a transport test (`transport: {k: ...}`) every box placed is a success only if
 the finished pile passes it (`pallet_suite.physics.transport.pallet_verdict`); otherwise the episode
-ends "transport_unsafe", and that last step's reward takes back what the pallet's boxes earned (an
-unsafe pallet's undiscounted return is nothing, so training learns to pack for the test). That last step's info
-carries the verdict as `transport`.
+ends "transport_unsafe" and its last box earns nothing, as an unstable one does. (Taking back what the
+whole pallet earned instead taught PPO to end pallets early: an incomplete pallet kept its reward, and
+in 15,000 steps the share of pallets that ended infeasible rose from 0.06 to 0.41.) That last step's
+info carries the verdict as `transport`.
 
 Rendering: `render_mode="rgb_array"` makes `render()` return the pile as an H x W x 3 uint8 picture
 (`render_size`, MuJoCo's offscreen render in the shared colours of `pallet_suite.render`, or a
@@ -235,7 +236,7 @@ class PalletEnv(gym.Env):
         transport = pallet_verdict(self.state, k) if done and k is not None else None
         end = None if not done else "success" if transport is None or transport["passed"] else TRANSPORT_UNSAFE
         if end == TRANSPORT_UNSAFE:
-            reward -= self.state.utilization  # every placed box's V_box / V_pallet, this one's included
+            reward = 0.0
         return self._finish(reward, end, done, slot=slot, chosen=(x, y), used=used, verdict=verdict,
                             transport=transport)
 

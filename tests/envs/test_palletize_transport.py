@@ -55,7 +55,8 @@ def run_env(k: float | None, cells: list[tuple[int, int]]) -> dict:
 def test_the_env_ends_a_full_pallet_that_fails_transport_as_transport_unsafe() -> None:
     column = run_env(0.5, COLUMN)
     assert column["end_reason"] == "transport_unsafe" and not column["transport"]["passed"]
-    assert column["return"] == pytest.approx(0.0, abs=1e-12) and column["utilization"] > 0  # worth nothing
+    last_box = LIGHT.volume / four_light_boxes(0.5).pallet_volume
+    assert column["return"] == pytest.approx(column["utilization"] - last_box)  # the last box earns nothing
     layer = run_env(0.5, LAYER)
     assert layer["end_reason"] == "success" and layer["transport"]["passed"]
     plain = run_env(None, COLUMN)
