@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING
 import click
 
 from pallet_suite.commands.options import (Bundled, checked_plan_folder, execution_noise_option, planner_options,
-                                           resolve_planner, save_plans_option, scenario_options, verify_option)
+                                           resolve_planner, save_plans_option, saved_plans_line, scenario_options,
+                                           verify_option)
 from pallet_suite.commands.paths import output_file, output_folder
 from pallet_suite.commands.streams import stdout_to_stderr
 from pallet_suite.commands.transport import transport_option
@@ -217,8 +218,7 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
         for key, value in report["summary"].items():
             click.echo(f"{key:32s} {figure(key, value, unit)}")
         if report.get("plans"):
-            click.echo(f"wrote {len(report['plans'])} plans to {plans_folder} (`pallet transport "
-                       f"{report['plans'][0]}` tests the first)")
+            click.echo(saved_plans_line(report["plans"], plans_folder))
     status = report["summary"].get("status")
     if status in EXIT_CODES:
         click.echo(f"error: {status}: {report['summary'].get('stop_reason')}", err=True)

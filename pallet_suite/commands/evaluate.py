@@ -6,7 +6,8 @@ import json
 import click
 
 from pallet_suite.commands.options import (checked_plan_folder, execution_noise_option, planner_options, resolve_planner,
-                                           save_plans_option, scenario_options, verify_option)
+                                           save_plans_option, saved_plans_line, scenario_options,
+                                           verify_option)
 from pallet_suite.commands.transport import transport_line, transport_option
 
 
@@ -85,7 +86,7 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
     if render:
         click.echo(f"  wrote {render}")
     if plans is not None:
-        click.echo(f"  wrote {len(plans)} plans to {plans_folder} (`pallet transport {plans[0]}` tests the first)")
+        click.echo(f"  {saved_plans_line(plans, plans_folder)}")
     plans_failed(plans_error)
 
 

@@ -121,6 +121,11 @@ def checked_plan_folder(folder: str | None, scenario: Scenario, seed: int, episo
     return path
 
 
+def saved_plans_line(plans: list[str], folder: Path) -> str:
+    """The report's line on the plans --save-plans wrote."""
+    return f"wrote {len(plans)} plans to {folder} (`pallet transport {plans[0]}` tests the first)"
+
+
 def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: str | None, seed: int = 0,
                     default: str = "greedy", verify: int = 0):
     """A Planner from --planner or --checkpoint (not both; --checkpoint's `Bundled` type found the folder)."""
