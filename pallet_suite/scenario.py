@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from pallet_suite.boxes import DENSITY, ORIENTATIONS, RIGIDITY, Z_ONLY_ORIENTATIONS, Box, expand_catalog
+from pallet_suite.catalog_draw import CatalogDraw, parse_catalog_draw
 from pallet_suite.errors import PalletError, ScenarioError
 from pallet_suite.resources import ASSETS_DIR, asset  # noqa: F401  (ASSETS_DIR: re-exported for older importers)
 from pallet_suite.schema import Bound, integer, mapping
@@ -90,6 +91,14 @@ class Scenario:
     execution_noise: Noise = EXACT
     arm: str | None = None
     transport_k: float | None = None  # `transport: {k: ...}`: each finished pallet is tested at k*g (EUMOS 40509)
+    catalog_draw: CatalogDraw | None = None  # `catalog_draw: {...}`: a new catalog every episode
+
+    def drawn(self, rng) -> "Scenario":
+        """The scenario of one episode: with `catalog_draw`, a catalog drawn from it with `rng` (and no draw
+        left); without, this scenario."""
+        if self.catalog_draw is None:
+            return self
+        return replace(self, catalog=self.catalog_draw.draw(rng), box_friction=(), catalog_draw=None)
 
     def with_execution_noise(self, on: bool | None) -> "Scenario":
         """This scenario with execution noise switched on or off (None: as the file says).
@@ -162,6 +171,7 @@ class Scenario:
             "episode": {"empty_slot_penalty": self.empty_slot_penalty},
             **({"arm": self.arm} if self.arm is not None else {}),
             **({"transport": {"k": self.transport_k}} if self.transport_k is not None else {}),
+            **({"catalog_draw": self.catalog_draw.to_dict()} if self.catalog_draw is not None else {}),
         }
 
 
@@ -242,7 +252,7 @@ def _described(scenario: object) -> str:
 
 # Known fields of a scenario file, by section (a key outside these is a typo, refused with a "did you mean").
 TOP_KEYS = ("name", "unit", "pallet", "buffer_size", "orientations", "boxes", "noise", "execution_noise",
-            "stability", "physics", "episode", "arm", "transport")
+            "stability", "physics", "episode", "arm", "transport", "catalog_draw")
 PALLET_KEYS = ("length", "width", "max_height", "resolution")
 BOX_ENTRY_KEYS = ("size", "density", "rigidity", "count", "friction")
 NOISE_KEYS = ("xy_std", "yaw_std_deg")
@@ -380,12 +390,15 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
     transport = _get(data, "transport", "", None)  # optional; when given, k is required
     transport_k = None if transport is None else _value(
         mapping(transport, "transport", ScenarioError, TRANSPORT_KEYS), "k", "transport", TRANSPORT_K)
+    draw = _get(data, "catalog_draw", "", None)
+    catalog_draw = None if draw is None else parse_catalog_draw(draw, (length, width, max_height), resolution)
     scenario = Scenario(name=name, unit=unit, pallet_size=(length, width), max_height=max_height,
                         resolution=resolution, buffer_size=buffer_size, orientations=orientations,
                         catalog=tuple(catalog), noise=noise, thresholds=thresholds, crush=crush,
                         friction=friction, pallet_friction=pallet_friction, box_friction=tuple(box_friction),
                         empty_slot_penalty=penalty, source=source,
-                        execution_noise=execution_noise, arm=arm, transport_k=transport_k)
+                        execution_noise=execution_noise, arm=arm, transport_k=transport_k,
+                        catalog_draw=catalog_draw)
     if arm is not None:
         from pallet_suite.motion.geometry import CellGeometryError, check_cell_scale, load_cell_geometry
 

@@ -31,7 +31,10 @@ from pallet_suite.scenario import Scenario
 
 
 def max_options(scenario: Scenario) -> int:
-    """The most distinct (box, extent) options a buffer can hold: the N types with the most extents."""
+    """The most distinct (box, extent) options a buffer can hold: the N types with the most extents (with a
+    catalog drawn every episode, any N boxes: every orientation a distinct extent)."""
+    if scenario.catalog_draw is not None:
+        return scenario.buffer_size * len(scenario.orientations)
     counts = sorted((len({_extent(scenario, box, o) for o in scenario.orientations}) for box in scenario.box_types),
                     reverse=True)
     return sum(counts[:scenario.buffer_size])

@@ -395,6 +395,14 @@ class OnlineMask:
         if (folder / PENDING_FILE).is_file():
             self.submit(read_shard(folder / PENDING_FILE, self.scenario)[1])
 
+    def load_weights(self, folder: str | Path) -> None:
+        """Take another run's trained mask network (and its encoding) as this run's starting point; the optimiser,
+        dataset and schedule stay this run's own (a warm start, not a resume)."""
+        model, encoding, _ = load_checkpoint(Path(folder), self.scenario)
+        self.model = self.provider.model = model.eval()
+        self.encoding = self.provider.encoding = encoding
+        self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=self.config.lr, weight_decay=1e-5)
+
     def close(self) -> None:
         """Stop the farm; jobs still out stay in `pending` (a checkpoint keeps them)."""
         if self._farm is not None:

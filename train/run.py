@@ -29,8 +29,8 @@ from pallet_suite.folder_lock import claim_folder, refuse_links
 from pallet_suite.scenario import Scenario, parse_scenario
 from pallet_suite.schema import check_keys, mapping
 from pallet_suite.train.agent import MASKINGS, POLICIES, AgentConfig, build_agent, normalize, restore_agent, save_agent
-from pallet_suite.train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, STATE_FILE, CsvLog,
-                                           check_run_folder, latest_checkpoint, read_csv, read_json, read_state,
+from pallet_suite.train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, NORMALIZER_FILE, STATE_FILE, CsvLog,
+                                           check_run_folder, latest_checkpoint, read_csv, read_json, read_normalizer, read_state,
                                            save_checkpoint, write_json)
 from pallet_suite.train.envs import EnvSpec, make_vec_env
 from pallet_suite.train.online_mask import CellMaskVecEnv, MaskVecEnv, OnlineMask, OnlineMaskConfig
@@ -41,7 +41,7 @@ UPDATE_COLUMNS = ("timesteps", "update", "wall_s", "steps_per_s", "episodes", "u
                   "length", "infeasible_rate", "unstable_rate", "success_rate", "mask_iou", "mask_precision",
                   "mask_recall", "dataset", "labelled", "label_s", "mask_train_s")
 END_REASONS = ("infeasible", "unstable", "success")
-WARM_STARTS = ("none", "greedy")
+WARM_STARTS = ("none", "greedy", "checkpoint")
 WARM_START_FILE = "warm_start.json"
 WINDOW = 100
 
@@ -66,6 +66,7 @@ class RunConfig:
     warm_start: str = "none"
     warm: WarmStartConfig = field(default_factory=WarmStartConfig)
     demonstrations: str | None = None
+    warm_from: str | None = None  # warm_start "checkpoint": the trained planner's folder the run starts from
 
     def __post_init__(self) -> None:
         if self.steps < 1:
@@ -81,7 +82,10 @@ class RunConfig:
         if self.policy == "cells" and self.masking != "project":
             raise PalletError("the per-cell policy masks its own logits: --masking logits needs --policy paper")
         if self.warm_start != "none" and self.policy != "cells":
-            raise PalletError("--warm-start greedy needs the per-cell policy (--policy cells)")
+            raise PalletError(f"--warm-start {'greedy' if self.warm_start == 'greedy' else 'CHECKPOINT'} needs the "
+                              "per-cell policy (--policy cells)")
+        if (self.warm_start == "checkpoint") != (self.warm_from is not None):
+            raise PalletError("a warm start from a checkpoint names its folder (warm_from), and only then")
         EnvSpec(self.load_scenario(), self.mask, self.selection, self.placement, self.record_probability, self.policy)
 
     def load_scenario(self) -> Scenario:
@@ -102,6 +106,20 @@ class RunConfig:
             data[key] = kind(**given)
         check_keys(data, [f.name for f in fields(cls)], "run config", CheckpointError)
         return cls(**data)
+
+
+def warm_source(path: str | Path, scenario: Scenario) -> tuple[Path, "RunConfig"]:
+    """The checkpoint folder a warm start takes its planner from and that planner's run config; CheckpointError
+    in one line unless it holds a per-cell policy that serves `scenario` (so a run folder is made only for a
+    warm start that can happen)."""
+    from pallet_suite.train.planner import check_serves
+
+    source = latest_checkpoint(path)
+    trained = RunConfig.from_dict(read_json(source / CONFIG_FILE))
+    if trained.policy != "cells":
+        raise CheckpointError(f"{path}: has the paper's factorised policy; a warm start needs a per-cell policy")
+    check_serves(path, trained.load_scenario(), scenario)
+    return source, trained
 
 
 class Progress(BaseCallback):
@@ -261,6 +279,8 @@ class TrainingRun:
             CsvLog.truncate(self.out / name, 0)
         if config.warm_start == "greedy":
             self._warm_start(progress)
+        elif config.warm_start == "checkpoint":
+            self._warm_from_checkpoint()
 
     def _warm_start(self, progress: bool) -> None:
         """Clone greedy into the fresh policy, keep the demonstrations, checkpoint at step 0."""
@@ -271,6 +291,24 @@ class TrainingRun:
                              demonstrations=source, out=kept, progress=progress,
                              log=tqdm.write if progress else (lambda _: None))
         write_json(self.out / WARM_START_FILE, figures)
+        self.checkpoint()
+
+    def _warm_from_checkpoint(self) -> None:
+        """Start from a trained planner's policy, reward normaliser and learned mask (the run's own optimisers,
+        dataset and counters start afresh), checkpoint at step 0: a fine-tune for this run's scenario."""
+        from pallet_suite.train.agent import load_policy_weights
+
+        source, trained = warm_source(self.config.warm_from, self.scenario)
+        load_policy_weights(self.model.policy, source)
+        if (source / NORMALIZER_FILE).is_file():  # bundled checkpoints carry none: the run's own then starts afresh
+            mean, var, count = read_normalizer(source)
+            self.venv.ret_rms.mean, self.venv.ret_rms.var, self.venv.ret_rms.count = (np.float64(mean), np.float64(var),
+                                                                                      count)
+        mask = self.online is not None and trained.mask == "online"
+        if mask:
+            self.online.load_weights(source)
+        write_json(self.out / WARM_START_FILE, {"from": str(source), "trained_on": trained.scenario["name"],
+                                                "timesteps": read_state(source)["timesteps"], "mask": mask})
         self.checkpoint()
 
     # ---- checkpoints -------------------------------------------------------------------------

@@ -168,9 +168,11 @@ class PalletEnv(gym.Env):
         self.scenario = resolve_scenario(preset, scenario).with_execution_noise(execution_noise)
         sc = self.scenario
         self.mask = mask if isinstance(mask, MaskProvider) else make_mask(mask, sc, mask_checkpoint, seed or 0)
+        if max_steps is not None and max_steps < 1:
+            raise PalletError(f"max_steps must be positive, got {max_steps}")
+        self._max_steps = max_steps
         self.max_steps = max_steps if max_steps is not None else 2 * len(sc.boxes)
-        if self.max_steps < 1:
-            raise PalletError(f"max_steps must be positive, got {self.max_steps}")
+        self.episode_scenario = sc
         self.empty_slot_penalty = sc.empty_slot_penalty if empty_slot_penalty is None else float(empty_slot_penalty)
         self.end_on_empty_slot, self.selection, self.placement = end_on_empty_slot, selection, placement
         self.oracle = StabilityOracle(sc)
@@ -201,8 +203,11 @@ class PalletEnv(gym.Env):
         if seed is None and self._seed is not None:
             seed, self._seed = self._seed, None
         super().reset(seed=seed)
-        self.state = PalletState(self.scenario)
-        self.sequence = BoxSequence(self.scenario.boxes, self.scenario.buffer_size, self.np_random)
+        # With `catalog_draw` every episode has a catalog of its own (drawn first, so a seed fixes both).
+        self.episode_scenario = self.scenario.drawn(self.np_random)
+        self.state = PalletState(self.episode_scenario)
+        self.sequence = BoxSequence(self.episode_scenario.boxes, self.scenario.buffer_size, self.np_random)
+        self.max_steps = self._max_steps if self._max_steps is not None else 2 * len(self.episode_scenario.boxes)
         self.steps = 0
         if self.render_mode == "human":
             self.render()

@@ -58,5 +58,5 @@ class TeleportTarget(Target):
         return self.env.state
 
     def boxes_total(self) -> int:
-        return len(self.env.scenario.boxes)
+        return len(self.env.episode_scenario.boxes)
 

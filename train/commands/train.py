@@ -27,9 +27,10 @@ from pallet_suite.errors import PalletError
               help="cells: a logit per (slot, orientation, x, y), masked; paper: the factorised MultiDiscrete head.")
 @click.option("--critic", default="shared", show_default=True, type=click.Choice(["shared", "own"]),
               help="cells policy: the critic reads the actor's features (detached), or has a trunk of its own.")
-@click.option("--warm-start", default="none", show_default=True, type=click.Choice(["none", "greedy"]),
+@click.option("--warm-start", default="none", show_default=True, metavar="none|greedy|CHECKPOINT",
               help="greedy: clone the physics-aware greedy planner (then DAgger) before PPO; the mask still "
-                   "starts from scratch.")
+                   "starts from scratch. CHECKPOINT (a bundled name such as general, or a run or checkpoint "
+                   "folder): fine-tune that planner's policy and mask for this scenario.")
 @click.option("--demonstrations", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Reuse a demonstrations.npz written by an earlier warm start.")
 @click.option("--warm-episodes", default=60, show_default=True, type=click.IntRange(1),
@@ -67,6 +68,12 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     from pallet_suite.train.warm_start import WarmStartConfig
 
     output_folder(out, "--out")
+    warm_from = None
+    if warm_start not in ("none", "greedy"):
+        from pallet_suite.bundled import resolve_asset
+
+        warm_from = str(resolve_asset("checkpoints", warm_start).resolve())
+        warm_start = "checkpoint"
     if demonstrations is not None:  # read before the run folder is made: a damaged file leaves nothing behind
         from pallet_suite.train.warm_start import Demonstrations
 
@@ -77,12 +84,16 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     torch.set_num_threads(1)
     agent = (replace(AgentConfig.fine_tuning(n_steps, envs), critic=critic) if policy == "cells" else
              AgentConfig(n_steps=n_steps, batch_size=min(128, n_steps * envs)))
+    if warm_from is not None:  # a fine-tune keeps the network (and PPO settings) of the planner it starts from
+        from pallet_suite.train.run import warm_source
+
+        agent = replace(warm_source(warm_from, scenario)[1].agent, n_steps=n_steps)
     config = None if resume else RunConfig(
         scenario=scenario.to_dict(), steps=steps, seed=seed, mask=mask_name, selection=selection,
         placement=placement, masking=masking, envs=envs, record_probability=record_prob, agent=agent,
         online=OnlineMaskConfig(samples_per_update=mask_samples, label_workers=label_workers, net=mask_net,
                                 labels=labels, label_backend=label_backend, ray_address=ray_address),
-        policy=policy, warm_start=warm_start, demonstrations=demonstrations,
+        policy=policy, warm_start=warm_start, demonstrations=demonstrations, warm_from=warm_from,
         warm=WarmStartConfig(episodes=warm_episodes, dagger_rounds=dagger_rounds))
     if resume:
         from pallet_suite.train.commands.resume import refuse_changed_settings

@@ -139,6 +139,9 @@ class Palletize(ManipulationEnv):
         if len(names) != 1:
             raise PalletError(f"Palletize takes one single-arm robot, got {len(names)}: {names}")
         self.scenario = as_scenario(scenario, preset)
+        if self.scenario.catalog_draw is not None:
+            raise PalletError(f"scenario '{self.scenario.name}' draws a new catalog every episode (catalog_draw), "
+                              "a training distribution; the arm builds a fixed catalog: give a scenario without it")
         self.box_types = self.scenario.boxes
         self.arrival_order = _checked_order(arrival_order, len(self.box_types))
         self.reward_scale, self.reward_shaping = reward_scale, reward_shaping
