@@ -392,6 +392,13 @@ def parse_scenario(data: Any, source: str = "") -> Scenario:
         mapping(transport, "transport", ScenarioError, TRANSPORT_KEYS), "k", "transport", TRANSPORT_K)
     draw = _get(data, "catalog_draw", "", None)
     catalog_draw = None if draw is None else parse_catalog_draw(draw, (length, width, max_height), resolution)
+    if catalog_draw is not None:  # the reference catalog's largest values are the scales drawn boxes are read on
+        for key, drawn_high, reference in (("density", catalog_draw.density[1], max(b.density for b, _ in catalog)),
+                                           ("rigidity", catalog_draw.rigidity[1], max(b.rigidity for b, _ in catalog))):
+            if drawn_high > reference:
+                raise ScenarioError(f"field 'catalog_draw.{key}': its high {drawn_high:g} is above the largest {key} of "
+                                    f"'boxes' ({reference:g}), the reference catalog whose largest values are the "
+                                    "scales every drawn box is read on; add a box that heavy or lower the range")
     scenario = Scenario(name=name, unit=unit, pallet_size=(length, width), max_height=max_height,
                         resolution=resolution, buffer_size=buffer_size, orientations=orientations,
                         catalog=tuple(catalog), noise=noise, thresholds=thresholds, crush=crush,

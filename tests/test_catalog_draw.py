@@ -221,3 +221,13 @@ def test_a_drawn_episode_scenario_round_trips_as_a_fixed_catalog(general):
     again = parse_scenario(copy.deepcopy(data))
     assert again.catalog == episode.catalog and again.catalog_draw is None
     assert math.isclose(sum(b.volume for b in again.boxes), sum(b.volume for b in episode.boxes))
+
+
+def test_a_draw_heavier_or_harder_than_the_reference_catalog_is_refused():
+    """Drawn boxes are read on the reference catalog's largest values: a range above them would put readings
+    past 1 (and out of the env's observation space)."""
+    for key, high in (("density", 20000), ("rigidity", 10)):
+        data = load_scenario("general").to_dict()
+        data["catalog_draw"][key][1] = high
+        with pytest.raises(ScenarioError, match=f"catalog_draw.{key}.*largest {key} of 'boxes'"):
+            parse_scenario(data)

@@ -70,9 +70,10 @@ def test_warm_start_json_names_the_paper_checkpoint(quick_from_paper):
     assert config["warm_start"] == "checkpoint" and Path(config["warm_from"]).resolve() == PAPER.resolve()
     assert config["scenario"]["name"] == "quick" and config["policy"] == "cells"
     paper_agent = RunConfig.from_dict(json.loads((PAPER / "config.json").read_text())).to_dict()["agent"]
-    assert {k: v for k, v in config["agent"].items() if k != "n_steps"} == \
-        {k: v for k, v in paper_agent.items() if k != "n_steps"}  # the planner's network and PPO settings
-    assert config["agent"]["n_steps"] == 16
+    rollout = ("n_steps", "batch_size")  # the run's own rollout: --n-steps, and a batch that fits it
+    assert {k: v for k, v in config["agent"].items() if k not in rollout} == \
+        {k: v for k, v in paper_agent.items() if k not in rollout}  # the planner's network and PPO settings
+    assert config["agent"]["n_steps"] == 16 and config["agent"]["batch_size"] == min(paper_agent["batch_size"], 16)
 
 
 def test_the_step_zero_policy_is_the_paper_policy(quick_from_paper):
@@ -119,10 +120,6 @@ def test_warm_start_from_real_takes_its_normaliser(monkeypatch, tmp_path):
     assert _same_tensors(_tensors(kept / "mask.pt"), _tensors(REAL / "mask.pt"))
 
 
-@pytest.mark.xfail(strict=True, reason="bug: a warm start from a checkpoint keeps the source's batch_size (64) "
-                                       "even when n_steps * envs is smaller (train/commands/train.py replaces only "
-                                       "n_steps), so SB3 warns of a truncated mini-batch; AgentConfig.fine_tuning "
-                                       "caps it at n_steps * envs")
 def test_the_batch_fits_the_rollout(quick_from_paper):
     out, _, _ = quick_from_paper
     agent = json.loads((out / "config.json").read_text())["agent"]

@@ -87,7 +87,8 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     if warm_from is not None:  # a fine-tune keeps the network (and PPO settings) of the planner it starts from
         from pallet_suite.train.run import warm_source
 
-        agent = replace(warm_source(warm_from, scenario)[1].agent, n_steps=n_steps)
+        source = warm_source(warm_from, scenario)[1].agent
+        agent = replace(source, n_steps=n_steps, batch_size=min(source.batch_size, n_steps * envs))
     config = None if resume else RunConfig(
         scenario=scenario.to_dict(), steps=steps, seed=seed, mask=mask_name, selection=selection,
         placement=placement, masking=masking, envs=envs, record_probability=record_prob, agent=agent,
