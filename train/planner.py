@@ -37,6 +37,8 @@ from pallet_suite.train.cell_planner import CellPolicyPlanner
 from pallet_suite.train.checkpoint import CONFIG_FILE, latest_checkpoint, read_json
 from pallet_suite.train.observation import ObservationCodec
 
+GENERAL = "general"  # the bundled planner trained across catalogs (assets/scenarios/general.yaml)
+
 
 def served_range(trained: Scenario, convolutional: bool = True) -> str:
     """What a planner trained on `trained` serves, in words (`check_serves`'s rule)."""
@@ -64,6 +66,31 @@ def check_serves(path: str | Path, trained: Scenario, scenario: Scenario, convol
         raise CheckpointError(f"{path}: the planner trained on '{trained.name}' serves "
                               f"{served_range(trained, convolutional)}; the scenario '{scenario.name}' has "
                               f"{' and '.join(differs)} (train one for it: pallet train --scenario FILE)")
+
+
+def bundled_planner_for(scenario: Scenario) -> tuple[str, str]:
+    """(name, why) of the bundled checkpoint that plans `scenario` when the user names none: the dedicated one
+    trained on its very catalog, grid, buffer and orientations where there is one, else the general one (trained
+    across catalogs) where it serves the scenario; CheckpointError in one line when none serves it."""
+    from pallet_suite.bundled import bundled_names, bundled_path
+    from pallet_suite.train.run import RunConfig
+
+    trained = {name: RunConfig.from_dict(read_json(bundled_path("checkpoints", name) / CONFIG_FILE)).load_scenario()
+               for name in bundled_names("checkpoints")}
+    for name, on in trained.items():
+        if (on.catalog_draw is None and on.catalog == scenario.catalog and on.grid_shape == scenario.grid_shape
+                and on.buffer_size == scenario.buffer_size and on.orientations == scenario.orientations):
+            return name, f"trained on this scenario's catalog ('{on.name}')"
+    general = trained.get(GENERAL)
+    if general is not None:
+        try:
+            check_serves(GENERAL, general, scenario)
+        except CheckpointError as exc:
+            raise CheckpointError(f"no bundled planner serves the scenario '{scenario.name}': {exc}") from None
+        return GENERAL, f"no bundled planner was trained on the catalog of '{scenario.name}'; {GENERAL} was trained " \
+                        "across random catalogs"
+    raise CheckpointError(f"no bundled planner was trained on the catalog of '{scenario.name}' (bundled: "
+                          f"{', '.join(trained)}); name one with --checkpoint or --planner")
 
 
 def eval_mask_name(mask: str) -> str:

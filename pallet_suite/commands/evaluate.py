@@ -5,8 +5,8 @@ import json
 
 import click
 
-from pallet_suite.commands.options import (checked_plan_folder, execution_noise_option, planner_options, resolve_planner,
-                                           save_plans_option, saved_plans_line, scenario_options,
+from pallet_suite.commands.options import (AUTO, checked_plan_folder, execution_noise_option, planner_options,
+                                           resolve_planner, save_plans_option, saved_plans_line, scenario_options,
                                            verify_option)
 from pallet_suite.commands.transport import transport_line, transport_option
 
@@ -35,9 +35,8 @@ def evaluate(planner_name, checkpoint, scenario, verify, episodes, seed, mask_na
     from pallet_suite.evaluation import common_keys, evaluate as run_evaluation
     from pallet_suite.masks.registry import make_mask
 
-    if not planner_name and not checkpoint:
-        raise PalletError("give the planner to evaluate: --planner NAME (random, dbl, heightmap-min, greedy, ...) "
-                          "or --checkpoint DIR")
+    if not planner_name and not checkpoint:  # neither named: the bundled learned planner for the scenario
+        checkpoint = AUTO
     output_file(render, "--render", (".gif", ".png"))
     plans_folder = checked_plan_folder(save_plans, scenario, seed, episodes)
     if verify and not checkpoint:

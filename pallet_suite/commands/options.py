@@ -19,8 +19,8 @@ class Bundled(click.ParamType):
     A name that is neither is a usage error naming the bundled ones (one line, exit code 2).
     """
 
-    def __init__(self, kind: str) -> None:
-        self.kind = kind
+    def __init__(self, kind: str, keywords: tuple[str, ...] = ()) -> None:
+        self.kind, self.keywords = kind, keywords  # keywords: values that stand for themselves (`auto`)
         self.name = KINDS[kind].noun
 
     def get_metavar(self, param: click.Parameter, ctx: click.Context | None = None) -> str:
@@ -29,6 +29,8 @@ class Bundled(click.ParamType):
     def convert(self, value: object, param: click.Parameter | None, ctx: click.Context | None) -> str:
         if not str(value).strip():
             self.fail(f"an empty {self.name} name (give a bundled name or a path)", param, ctx)
+        if str(value) in self.keywords:
+            return str(value)
         try:
             return str(resolve_asset(self.kind, str(value)))
         except PalletError as exc:
@@ -84,12 +86,16 @@ def execution_noise_option(func: Callable) -> Callable:
     return wrapper
 
 
+AUTO = "auto"  # --checkpoint auto: the bundled planner for the scenario
+
+
 def planner_options(func: Callable) -> Callable:
     """Adds --planner NAME and --checkpoint NAME|DIR (exclusive); see `resolve_planner`."""
-    func = click.option("--checkpoint", type=Bundled("checkpoints"), default=None,
-                        help="Trained planner: a checkpoint folder or a bundled one by name (`pallet assets`). A "
-                             "per-cell planner takes any boxes on any grid, buffer and orientations within those it "
-                             "was trained on: paper up to 25x25x20 cells, buffer 5, all orientations; real up to "
+    func = click.option("--checkpoint", type=Bundled("checkpoints", (AUTO,)), default=None,
+                        help="Trained planner: a checkpoint folder, a bundled one by name (`pallet assets`), or auto: "
+                             "the bundled one trained on the scenario's catalog, else general. A per-cell planner "
+                             "takes any boxes on any grid, buffer and orientations within those it was trained on: "
+                             "general and paper up to 25x25x20 cells, buffer 5, all orientations; real up to "
                              "24x24x20 cells, buffer 1, about z only.")(func)
     return click.option("--planner", "planner_name", default=None,
                         help="Planner without learning: random, dbl, heightmap-min, greedy, ...")(func)
@@ -126,6 +132,16 @@ def saved_plans_line(plans: list[str], folder: Path) -> str:
     return f"wrote {len(plans)} plans to {folder} (`pallet transport {plans[0]}` tests the first)"
 
 
+def auto_checkpoint(scenario: Scenario) -> str:
+    """The folder of the bundled learned planner for `scenario` (`bundled_planner_for`'s rule), said on stderr."""
+    from pallet_suite.bundled import bundled_path
+    from pallet_suite.train.planner import bundled_planner_for
+
+    name, why = bundled_planner_for(scenario)
+    click.echo(f"planner: the bundled checkpoint '{name}' ({why})", err=True)
+    return str(bundled_path("checkpoints", name))
+
+
 def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: str | None, seed: int = 0,
                     default: str = "greedy", verify: int = 0):
     """A Planner from --planner or --checkpoint (not both; --checkpoint's `Bundled` type found the folder)."""
@@ -133,6 +149,8 @@ def resolve_planner(scenario: Scenario, planner_name: str | None, checkpoint: st
 
     if planner_name and checkpoint:
         raise PalletError("give --planner or --checkpoint, not both")
+    if checkpoint == AUTO:
+        checkpoint = auto_checkpoint(scenario)
     if checkpoint:
         from pallet_suite.train.planner import PolicyPlanner
 
