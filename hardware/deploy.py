@@ -36,6 +36,9 @@ def check_inputs(scenario: Scenario, camera: str, dry_run: bool, can_log: str | 
 
     With `plan` (the steps a PlanPlanner replays), the registry must tag a box for every placement.
     """
+    if scenario.catalog_draw is not None:
+        raise HardwareError(f"scenario '{scenario.name}' draws a new catalog every episode (catalog_draw), a training "
+                            "distribution; the cell builds a fixed catalog: give a scenario without it")
     registry.check_scenario(scenario)
     if plan is not None:
         plan_tags(registry, plan)

@@ -31,6 +31,7 @@ from pallet_suite.schema import Bound, integer, mapping
 
 DRAW_KEYS = ("types", "side", "height", "density", "rigidity", "fill", "max_boxes")
 MAX_TYPES = 50
+MAX_TRIES = 20  # draws per type before a narrow range is allowed fewer distinct types
 FILL = Bound(0.0, 1.0, low_open=True)
 
 
@@ -49,10 +50,13 @@ class CatalogDraw:
     pallet_volume: float   # the volume `fill` is a share of
 
     def draw(self, rng: np.random.Generator) -> tuple[tuple[Box, int], ...]:
-        """One catalog: (box type, count) pairs, every type with at least one box, no type twice."""
+        """One catalog: (box type, count) pairs, every type with at least one box (those first boxes may pass the
+        drawn fill), no type twice."""
         kinds = int(rng.integers(self.types[0], self.types[1] + 1))
         counts: dict[Box, int] = {}
-        for _ in range(kinds):
+        for _ in range(MAX_TRIES * kinds):  # a type drawn twice is drawn again (ranges too narrow end the tries)
+            if len(counts) == kinds:
+                break
             length, width = (self._on_grid(self.side, rng) for _ in range(2))
             density = math.exp(rng.uniform(math.log(self.density[0]), math.log(self.density[1])))
             box = Box((length, width, self._on_grid(self.height, rng)), round(density, 1),
@@ -104,6 +108,9 @@ def parse_catalog_draw(data: Any, pallet: tuple[float, float, float], resolution
                 raise ScenarioError(f"field 'catalog_draw.{key}' = {value} is not a multiple of the resolution "
                                     f"{resolution}")
     max_boxes = integer(block.get("max_boxes", 60), "catalog_draw.max_boxes", ScenarioError, 1, 10_000)
+    if max_boxes < types[1]:
+        raise ScenarioError(f"field 'catalog_draw.max_boxes' = {max_boxes} is below the most types drawn "
+                            f"({types[1]}): every type gets at least one box")
     draw = CatalogDraw(types=(int(types[0]), int(types[1])), side=side, height=box_height,
                        density=_range(block, "density", DENSITY), rigidity=_range(block, "rigidity", RIGIDITY),
                        fill=_range(block, "fill", FILL), max_boxes=max_boxes, resolution=resolution,

@@ -95,7 +95,8 @@ class Scenario:
 
     def drawn(self, rng) -> "Scenario":
         """The scenario of one episode: with `catalog_draw`, a catalog drawn from it with `rng` (and no draw
-        left); without, this scenario."""
+        left; drawn boxes take the box-box friction, per-type coefficients name reference boxes only); without,
+        this scenario, no randomness used."""
         if self.catalog_draw is None:
             return self
         return replace(self, catalog=self.catalog_draw.draw(rng), box_friction=(), catalog_draw=None)

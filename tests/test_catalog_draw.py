@@ -169,10 +169,18 @@ def test_a_box_limit_caps_the_count():
         assert sum(count for _, count in catalog) == 7  # small boxes: the limit, not the fill, ends the draw
 
 
-def test_more_types_than_the_box_limit_keep_one_box_each():
-    draw = parse_catalog_draw({**DRAW, "types": [5, 5], "max_boxes": 3}, PALLET, 1.0)
-    catalog = draw.draw(np.random.default_rng(0))
-    assert len(catalog) == 5 and all(count == 1 for _, count in catalog)
+def test_a_box_limit_below_the_most_types_is_refused():
+    with pytest.raises(ScenarioError, match="catalog_draw.max_boxes.*below the most types"):
+        parse_catalog_draw({**DRAW, "types": [2, 5], "max_boxes": 3}, PALLET, 1.0)
+
+
+def test_a_type_drawn_twice_is_drawn_again():
+    # one size, one rigidity, a narrow density range: duplicates are likely, yet every type is distinct
+    draw = parse_catalog_draw({**DRAW, "types": [4, 4], "side": [4, 4], "height": [2, 2], "density": [500, 500.3],
+                               "rigidity": [1, 1]}, PALLET, 1.0)
+    for seed in range(5):
+        catalog = draw.draw(np.random.default_rng(seed))
+        assert len(catalog) == 4  # without redraws: all four distinct in 9 % of catalogs
 
 
 def test_the_same_seed_draws_the_same_catalog(general):
@@ -231,3 +239,23 @@ def test_a_draw_heavier_or_harder_than_the_reference_catalog_is_refused():
         data["catalog_draw"][key][1] = high
         with pytest.raises(ScenarioError, match=f"catalog_draw.{key}.*largest {key} of 'boxes'"):
             parse_scenario(data)
+
+
+def test_a_plan_of_a_drawn_episode_is_that_catalog_with_no_draw_left(general):
+    from pallet_suite.plan import PlanStep
+    from pallet_suite.planners.plan_replay import plan_boxes
+
+    box = general.drawn(np.random.default_rng(0)).box_types[0]
+    replayed = plan_boxes(general, [PlanStep(box, (0, 0), 0), PlanStep(box, (0, 0), 0)])
+    assert replayed.catalog == ((box, 2),) and replayed.catalog_draw is None
+
+
+def test_random_play_states_of_a_drawn_scenario_each_have_a_catalog_of_their_own(general):
+    from pallet_suite.labelling.states import iter_mid_episode_queries
+
+    queries = list(iter_mid_episode_queries(general, 3, seed=0))
+    catalogs = [q.state.scenario.catalog for q in queries]
+    assert len(set(catalogs)) == 3 and all(q.state.scenario.catalog_draw is None for q in queries)
+    for query in queries:
+        assert query.box in query.state.scenario.box_types
+        assert all(p.box in query.state.scenario.box_types for p in query.state.placed)

@@ -29,9 +29,10 @@ _LABELLER: Labeller | None = None
 def make_query(scenario: Scenario, seed: int, index: int) -> Query:
     """Query `index` of a run: a random-play pile of 0..n-1 boxes, a buffer box, an allowed orientation."""
     rng = np.random.default_rng([seed, index])
-    total = len(scenario.boxes)
-    state, sequence = random_play(scenario, int(rng.integers(0, total)), rng)
-    boxes = [b for b in sequence.buffer if b is not None] or scenario.box_types
+    episode = scenario.drawn(rng)  # with catalog_draw, each pile of a catalog of its own
+    total = len(episode.boxes)
+    state, sequence = random_play(episode, int(rng.integers(0, total)), rng)
+    boxes = [b for b in sequence.buffer if b is not None] or episode.box_types
     return Query(state, boxes[int(rng.integers(len(boxes)))], int(rng.choice(scenario.orientations)),
                  int(rng.integers(2 ** 31)))
 

@@ -396,11 +396,13 @@ class OnlineMask:
             self.submit(read_shard(folder / PENDING_FILE, self.scenario)[1])
 
     def load_weights(self, folder: str | Path) -> None:
-        """Take another run's trained mask network (and its encoding) as this run's starting point; the optimiser,
-        dataset and schedule stay this run's own (a warm start, not a resume)."""
+        """Take another run's trained mask network as this run's starting point; the encoding (the scales boxes
+        are read on, those of this run's scenario, as its policy reads them), optimiser, dataset and schedule stay
+        this run's own (a warm start, not a resume)."""
         model, encoding, _ = load_checkpoint(Path(folder), self.scenario)
+        if type(encoding) is not type(self.encoding):
+            raise CheckpointError(f"{folder}: its mask network is another kind than this run's (--mask-net)")
         self.model = self.provider.model = model.eval()
-        self.encoding = self.provider.encoding = encoding
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=self.config.lr, weight_decay=1e-5)
 
     def close(self) -> None:

@@ -78,7 +78,7 @@ def bundled_planner_for(scenario: Scenario) -> tuple[str, str]:
     trained = {name: RunConfig.from_dict(read_json(bundled_path("checkpoints", name) / CONFIG_FILE)).load_scenario()
                for name in bundled_names("checkpoints")}
     for name, on in trained.items():
-        if (on.catalog_draw is None and on.catalog == scenario.catalog and on.grid_shape == scenario.grid_shape
+        if (on.catalog_draw is None and scenario.catalog_draw is None and on.catalog == scenario.catalog and on.grid_shape == scenario.grid_shape
                 and on.buffer_size == scenario.buffer_size and on.orientations == scenario.orientations):
             return name, f"trained on this scenario's catalog ('{on.name}')"
     general = trained.get(GENERAL)

@@ -66,7 +66,7 @@ class RunConfig:
     warm_start: str = "none"
     warm: WarmStartConfig = field(default_factory=WarmStartConfig)
     demonstrations: str | None = None
-    warm_from: str | None = None  # warm_start "checkpoint": the trained planner's folder the run starts from
+    warm_from: str | None = None  # warm_start "checkpoint": the planner the run starts from (bundled name or path)
 
     def __post_init__(self) -> None:
         if self.steps < 1:
@@ -108,13 +108,24 @@ class RunConfig:
         return cls(**data)
 
 
+def checkpoint_reference(value: str) -> str:
+    """How a run's config names the checkpoint it warm-starts from: a bundled planner by its name (so the run
+    folder reads the same on every machine), any other folder by its absolute path; PalletError if neither."""
+    from pallet_suite.bundled import bundled_names, resolve_asset
+
+    path = resolve_asset("checkpoints", value)
+    return value if not Path(value).exists() and value in bundled_names("checkpoints") else str(path.resolve())
+
+
 def warm_source(path: str | Path, scenario: Scenario) -> tuple[Path, "RunConfig"]:
     """The checkpoint folder a warm start takes its planner from and that planner's run config; CheckpointError
     in one line unless it holds a per-cell policy that serves `scenario` (so a run folder is made only for a
     warm start that can happen)."""
     from pallet_suite.train.planner import check_serves
 
-    source = latest_checkpoint(path)
+    from pallet_suite.bundled import resolve_asset
+
+    source = latest_checkpoint(resolve_asset("checkpoints", path))
     trained = RunConfig.from_dict(read_json(source / CONFIG_FILE))
     if trained.policy != "cells":
         raise CheckpointError(f"{path}: has the paper's factorised policy; a warm start needs a per-cell policy")
@@ -300,7 +311,7 @@ class TrainingRun:
 
         source, trained = warm_source(self.config.warm_from, self.scenario)
         load_policy_weights(self.model.policy, source)
-        if (source / NORMALIZER_FILE).is_file():  # bundled checkpoints carry none: the run's own then starts afresh
+        if (source / NORMALIZER_FILE).is_file():  # without one (the bundled paper planner) the run's starts afresh
             mean, var, count = read_normalizer(source)
             self.venv.ret_rms.mean, self.venv.ret_rms.var, self.venv.ret_rms.count = (np.float64(mean), np.float64(var),
                                                                                       count)

@@ -1,6 +1,6 @@
 """`pallet demo`: the main job. The bundled learned planner stacks a few episodes, next to greedy on the same seeds.
 
-Loads `assets/checkpoints/<preset>/` (or `--checkpoint DIR`) and plays seeded episodes in the
+Loads the bundled planner trained on the scenario's catalog, else the general one (or `--checkpoint DIR`), and plays seeded episodes in the
 teleport env with the planner's own learned mask; every placement is judged by the MuJoCo stability
 oracle. The physics-aware greedy planner plays the same seeds, so the gap (or the lead) is plain.
 Prints the Table II metrics of both and writes a picture of the learned planner's best final pallet,
@@ -13,26 +13,11 @@ from pathlib import Path
 
 import click
 
-from pallet_suite.commands.options import Bundled, execution_noise_option, scenario_options, verify_option
-from pallet_suite.resources import asset
+from pallet_suite.commands.options import (Bundled, auto_checkpoint, execution_noise_option, scenario_options,
+                                           verify_option)
 
 TABLE = ("space_utilization", "success_rate", "infeasible_rate", "unstable_rate", "mean_episode_length",
          "mean_episode_reward")
-
-
-def bundled_checkpoint(preset: str) -> Path:
-    """The bundled planner folder of a preset; CheckpointError naming the ones that exist."""
-    from pallet_suite.errors import CheckpointError
-    from pallet_suite.train.checkpoint import POLICY_FILE
-
-    root = asset("checkpoints")
-    folder = root / preset
-    if not (folder / POLICY_FILE).is_file():
-        have = sorted(p.name for p in root.glob("*") if (p / POLICY_FILE).is_file())
-        raise CheckpointError(f"no bundled checkpoint for preset '{preset}' (bundled: {', '.join(have) or 'none'}); "
-                              f"train one with `pallet train --preset {preset} --steps N --out DIR` and pass "
-                              f"--checkpoint DIR")
-    return folder
 
 
 @click.command()
@@ -40,7 +25,8 @@ def bundled_checkpoint(preset: str) -> Path:
 @execution_noise_option
 @verify_option(default=0)
 @click.option("--checkpoint", type=Bundled("checkpoints"), default=None,
-              help="Planner folder or a bundled planner's name (default: the bundled one of the scenario).")
+              help="Planner folder or a bundled planner's name (default: the bundled one trained on the scenario's "
+                   "catalog, else general).")
 @click.option("--episodes", default=3, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(0), help="Episode i uses seed + i.")
 @click.option("--out", default="demo_pallet.png", show_default=True, type=click.Path(dir_okay=False),
@@ -60,7 +46,7 @@ def demo(scenario, verify, checkpoint, episodes, seed, out, as_json) -> None:
     from pallet_suite.train.planner import PolicyPlanner
 
     output_file(out, "--out", (".png",))
-    folder = Path(checkpoint) if checkpoint else bundled_checkpoint(scenario.name)
+    folder = Path(checkpoint) if checkpoint else Path(auto_checkpoint(scenario))
     with reading(folder, "planner checkpoint"):
         planner = PolicyPlanner.load(folder, scenario=scenario, seed=seed, verify=verify)
     learned_env = PalletEnv(scenario=scenario, mask=planner.mask)

@@ -29,7 +29,7 @@ class Bundled(click.ParamType):
     def convert(self, value: object, param: click.Parameter | None, ctx: click.Context | None) -> str:
         if not str(value).strip():
             self.fail(f"an empty {self.name} name (give a bundled name or a path)", param, ctx)
-        if str(value) in self.keywords:
+        if str(value) in self.keywords and not Path(str(value)).exists():  # a path that exists still wins
             return str(value)
         try:
             return str(resolve_asset(self.kind, str(value)))

@@ -67,10 +67,11 @@ def iter_mid_episode_queries(scenario: Scenario, count: int, seed: int = 0,
     """
     rng = np.random.default_rng(seed)
     oracle = oracle or StabilityOracle(scenario)
-    total = len(scenario.boxes)
     for _ in range(count):
-        state, sequence = random_play(scenario, int(rng.integers(total // 4, 3 * total // 4 + 1)), rng, oracle)
-        boxes = [b for b in sequence.buffer if b is not None] or scenario.box_types
+        episode = scenario.drawn(rng)  # with catalog_draw, each pile of a catalog of its own
+        total = len(episode.boxes)
+        state, sequence = random_play(episode, int(rng.integers(total // 4, 3 * total // 4 + 1)), rng, oracle)
+        boxes = [b for b in sequence.buffer if b is not None] or episode.box_types
         yield Query(state, boxes[int(rng.integers(len(boxes)))], int(rng.choice(scenario.orientations)),
                     int(rng.integers(2 ** 31)))
 

@@ -71,10 +71,11 @@ class PlanPlanner(Planner):
 
 
 def plan_boxes(scenario: Scenario, steps: Sequence[PlanStep]) -> Scenario:
-    """`scenario` holding exactly the plan's boxes (types in order of first use, with their counts)."""
+    """`scenario` holding exactly the plan's boxes (types in order of first use, with their counts; a plan from an
+    episode of a drawn catalog is that catalog, so no draw is left)."""
     counts = Counter(step.box for step in steps)
     types = list(dict.fromkeys(step.box for step in steps))
-    return replace(scenario, catalog=tuple((box, counts[box]) for box in types))
+    return replace(scenario, catalog=tuple((box, counts[box]) for box in types), catalog_draw=None)
 
 
 def arrival_order(boxes: Sequence[Box], steps: Sequence[PlanStep]) -> list[int]:

@@ -27,10 +27,17 @@ def test_demo_with_a_run_folder_prints_metrics_and_draws(tmp_path, quick):
     assert picture.stat().st_size > 5_000
 
 
-def test_missing_bundled_checkpoint_is_one_clear_line():
-    result = CliRunner().invoke(main, ["demo", "--preset", "quick"])
-    assert result.exit_code == 2
-    assert "no bundled checkpoint for preset 'quick'" in result.output
+def test_a_scenario_no_bundled_planner_serves_is_one_clear_line(tmp_path):
+    import yaml
+
+    from pallet_suite.scenario import load_scenario
+
+    tall = {**load_scenario("paper").to_dict(), "name": "tall",
+            "pallet": {"length": 25, "width": 25, "max_height": 30, "resolution": 1}}
+    (tmp_path / "tall.yaml").write_text(yaml.safe_dump(tall))
+    result = CliRunner().invoke(main, ["demo", "--scenario", str(tmp_path / "tall.yaml")])
+    assert result.exit_code == 2 and result.output.strip().count("\n") == 0
+    assert "no bundled planner" in result.output and "'tall'" in result.output
 
 
 @pytest.mark.parametrize("preset", ["paper", "real"])

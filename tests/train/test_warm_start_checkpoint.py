@@ -67,7 +67,7 @@ def test_warm_start_json_names_the_paper_checkpoint(quick_from_paper):
     assert record["trained_on"] == "paper" and record["mask"] is True
     assert record["timesteps"] == json.loads((PAPER / "state.json").read_text())["timesteps"]
     config = json.loads((out / "config.json").read_text())
-    assert config["warm_start"] == "checkpoint" and Path(config["warm_from"]).resolve() == PAPER.resolve()
+    assert config["warm_start"] == "checkpoint" and config["warm_from"] == "paper"  # a bundled one by its name
     assert config["scenario"]["name"] == "quick" and config["policy"] == "cells"
     paper_agent = RunConfig.from_dict(json.loads((PAPER / "config.json").read_text())).to_dict()["agent"]
     rollout = ("n_steps", "batch_size")  # the run's own rollout: --n-steps, and a batch that fits it
@@ -98,6 +98,8 @@ def test_the_run_mask_starts_from_the_paper_mask(quick_from_paper):
     network = json.loads((PAPER / "mask.json").read_text())["network"]
     assert {k: meta["network"].get(k) for k in network} == network  # the paper mask's network (newer keys: defaults)
     assert meta.get("updates", 0) == 0  # its schedule is this run's own
+    # ... and so is its encoding: boxes read on this run's scales, as its policy reads them
+    assert meta["encoding"]["scenario"]["name"] == "quick" and meta["encoding"]["grid"] == [12, 12, 10]
     assert not (kept / "dataset.npz").exists()  # and so is its dataset
 
 
@@ -195,3 +197,21 @@ def test_a_warm_start_needs_the_per_cell_policy(tmp_path):
     line = _refused(["--preset", "quick", "--warm-start", "paper", "--policy", "paper"], out)
     assert "per-cell" in line and "CHECKPOINT" in line
     assert not out.exists()
+
+
+def test_settings_the_checkpoint_fixes_are_refused(tmp_path):
+    out = tmp_path / "run"
+    for flag in (["--critic", "own"], ["--mask-net", "unet3d"], ["--warm-episodes", "5"]):
+        line = _refused(["--preset", "quick", "--warm-start", "paper", *flag], out)
+        assert flag[0] in line and "cannot apply" in line
+        assert not out.exists()
+
+
+def test_a_warm_started_run_resumes_with_or_without_naming_its_checkpoint_again(quick_from_paper):
+    out, _, _ = quick_from_paper
+    more = [arg if arg != "64" else "80" for arg in TINY]
+    for again in ([], ["--warm-start", "paper"], ["--warm-start", str(PAPER)]):
+        result = CliRunner().invoke(main, ["train", "--resume", "--out", str(out), *again, *more])
+        assert result.exit_code == 0, (again, result.output)
+    result = CliRunner().invoke(main, ["train", "--resume", "--out", str(out), "--warm-start", "real", *more])
+    assert result.exit_code == 2 and "--warm-start real" in result.output and "'paper'" in result.output

@@ -45,6 +45,16 @@ def _flag(ctx: click.Context, name: str, value: Any) -> str:
     return f"{option.opts[0]} {value}" if not getattr(option, "is_flag", False) else option.opts[0]
 
 
+def _same_checkpoint(given: str, saved: str) -> bool:
+    """Whether --warm-start `given` names the checkpoint a run's config saved as `saved`."""
+    from pallet_suite.bundled import resolve_asset
+
+    try:
+        return resolve_asset("checkpoints", given).resolve() == resolve_asset("checkpoints", saved).resolve()
+    except PalletError:
+        return False
+
+
 def refuse_changed_settings(ctx: click.Context, out: str | Path, scenario_dict: dict) -> None:
     """PalletError naming every flag given on the command line whose value differs from the run in `out`.
 
@@ -65,6 +75,10 @@ def refuse_changed_settings(ctx: click.Context, out: str | Path, scenario_dict: 
     differ = []
     for name in sorted(given - set(APPLIED) - set(SCENARIO_PARAMS)):
         run_value = _lookup(saved, SETTINGS[name]) if name in SETTINGS else None
+        if name == "warm_start" and saved["warm_start"] == "checkpoint":  # a checkpoint: the one the run started from
+            run_value = saved["warm_from"]
+            if _same_checkpoint(ctx.params[name], run_value):
+                continue
         if name not in SETTINGS or ctx.params[name] != run_value:
             differ.append(f"{_flag(ctx, name, ctx.params[name])} (the run has {run_value!r})")
     if given & set(SCENARIO_PARAMS) and scenario_dict != saved["scenario"]:

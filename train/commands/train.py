@@ -9,6 +9,10 @@ from pallet_suite.commands.options import FiniteRange, execution_noise_option, s
 from pallet_suite.errors import PalletError
 
 
+# What a warm start from a checkpoint takes from that planner (its critic, its mask network) or does not use.
+WARM_CHECKPOINT_FIXED = ("critic", "mask_net", "demonstrations", "warm_episodes", "dagger_rounds")
+
+
 @click.command()
 @scenario_options(default="paper")
 @execution_noise_option
@@ -68,27 +72,32 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     from pallet_suite.train.warm_start import WarmStartConfig
 
     output_folder(out, "--out")
+    ctx = click.get_current_context()
     warm_from = None
-    if warm_start not in ("none", "greedy"):
-        from pallet_suite.bundled import resolve_asset
+    if warm_start not in ("none", "greedy") and not resume:  # on --resume the run's own source stands
+        from pallet_suite.train.run import checkpoint_reference
 
-        warm_from = str(resolve_asset("checkpoints", warm_start).resolve())
-        warm_start = "checkpoint"
+        given = [f"--{name.replace('_', '-')}" for name in WARM_CHECKPOINT_FIXED
+                 if ctx.get_parameter_source(name) is click.core.ParameterSource.COMMANDLINE]
+        if given:
+            raise PalletError(f"--warm-start {warm_start} takes the network and PPO settings of that planner; "
+                              f"{', '.join(given)} cannot apply (drop {'them' if len(given) > 1 else 'it'})")
+        warm_from, warm_start = checkpoint_reference(warm_start), "checkpoint"
     if demonstrations is not None:  # read before the run folder is made: a damaged file leaves nothing behind
         from pallet_suite.train.warm_start import Demonstrations
 
         Demonstrations.load(demonstrations, scenario)
-    source = click.get_current_context().get_parameter_source("critic")
-    if policy != "cells" and source is click.core.ParameterSource.COMMANDLINE:
+    if policy != "cells" and ctx.get_parameter_source("critic") is click.core.ParameterSource.COMMANDLINE:
         raise PalletError("--critic applies to the per-cell policy only (--policy cells)")
     torch.set_num_threads(1)
     agent = (replace(AgentConfig.fine_tuning(n_steps, envs), critic=critic) if policy == "cells" else
              AgentConfig(n_steps=n_steps, batch_size=min(128, n_steps * envs)))
-    if warm_from is not None:  # a fine-tune keeps the network (and PPO settings) of the planner it starts from
+    if warm_from is not None:  # a fine-tune keeps the networks (and PPO settings) of the planner it starts from
         from pallet_suite.train.run import warm_source
 
-        source = warm_source(warm_from, scenario)[1].agent
-        agent = replace(source, n_steps=n_steps, batch_size=min(source.batch_size, n_steps * envs))
+        trained = warm_source(warm_from, scenario)[1]
+        agent = replace(trained.agent, n_steps=n_steps, batch_size=min(trained.agent.batch_size, n_steps * envs))
+        mask_net = trained.online.net
     config = None if resume else RunConfig(
         scenario=scenario.to_dict(), steps=steps, seed=seed, mask=mask_name, selection=selection,
         placement=placement, masking=masking, envs=envs, record_probability=record_prob, agent=agent,
@@ -99,7 +108,7 @@ def train(scenario, steps, out, resume, seed, mask_name, selection, placement, m
     if resume:
         from pallet_suite.train.commands.resume import refuse_changed_settings
 
-        refuse_changed_settings(click.get_current_context(), out, scenario.to_dict())
+        refuse_changed_settings(ctx, out, scenario.to_dict())
     run = TrainingRun.open(out, config, resume, steps)
     if run.claim.note():
         click.echo(run.claim.note(), err=True)
