@@ -36,7 +36,9 @@ from pallet_suite.scenario import Scenario, parse_scenario
 
 SHARD_GLOB = "shard-*.npz"
 LABEL_FOLDER = (SHARD_GLOB, ".tmp-*")  # what a label folder's writer owns: no symbolic link among them
-FORMAT_VERSION = 2  # 2: query cell, failure flag and labelled cells (version 1 files load as full maps)
+# 2: query cell, failure flag and labelled cells (version 1 files load as full maps); 3: each record's own box
+# catalog, where it is not the shard scenario's (episodes of a scenario that draws its catalog)
+FORMAT_VERSION = 3
 NO_CELL = -1
 MAX_SHARD_BYTES = 2 ** 30  # unpacked; a 64-record shard of the paper preset is about 100 kB
 # name -> (dtype kinds, shape); R: records, B: stored boxes (all records), L x W: the pallet grid.
@@ -49,7 +51,9 @@ ARRAYS: dict[str, tuple[str, tuple]] = {
 OPTIONAL_ARRAYS: dict[str, tuple[str, tuple]] = {  # absent from version-1 files, or when not every record has one
     "query_cell": ("iu", ("R", 2)), "query_failed": ("b", ("R",)),
     "label": ("b", ("R", "L", "W")), "labelled": ("b", ("R", "L", "W")),
+    "catalog_offsets": ("iu", ("R+1",)), "catalog_box": ("f", ("C", 5)), "catalog_count": ("iu", ("C",)),
 }
+CATALOG_ARRAYS = ("catalog_offsets", "catalog_box", "catalog_count")  # all three or none
 KIND_NAMES = {"i": "signed integer", "u": "unsigned integer", "f": "float", "b": "bool", "U": "text"}
 # What zipfile, zlib and numpy raise on a truncated, corrupted or foreign file.
 UNREADABLE = (OSError, ValueError, EOFError, KeyError, MemoryError, NotImplementedError, struct.error,
@@ -132,6 +136,11 @@ def write_shard(path: str | Path, scenario: Scenario, records: Sequence[Record])
                                dtype=np.int32).reshape(-1, 2),
         "query_failed": np.array([r.query.failed for r in records], dtype=bool),
     }
+    catalogs = [r.query.state.scenario.catalog for r in records]
+    if any(catalog != scenario.catalog for catalog in catalogs):  # drawn catalogs: each record keeps its own
+        arrays["catalog_offsets"] = np.cumsum([0] + [len(c) for c in catalogs]).astype(np.int64)
+        arrays["catalog_box"] = np.array([_box_row(b) for c in catalogs for b, _ in c], dtype=np.float64).reshape(-1, 5)
+        arrays["catalog_count"] = np.array([n for c in catalogs for _, n in c], dtype=np.int64)
     if all(r.label is not None for r in records):
         arrays["label"] = np.stack([np.asarray(r.label, dtype=bool) for r in records])
     if not all(r.full for r in records):
@@ -171,16 +180,23 @@ def _check_dtypes(path: Path, arrays: dict[str, np.ndarray]) -> None:
 def _check_shapes(path: Path, arrays: dict[str, np.ndarray], grid: tuple[int, int]) -> None:
     """DatasetError naming the file and the array unless the shapes agree and the box offsets are consistent."""
     records, boxes = len(arrays["index"]), len(arrays["box"])
-    sizes = {"R": records, "R+1": records + 1, "B": boxes, "L": grid[0], "W": grid[1]}
+    present = [name for name in CATALOG_ARRAYS if name in arrays]
+    if present and len(present) != len(CATALOG_ARRAYS):
+        raise DatasetError(f"{path}: damaged label shard: it has {', '.join(present)} without the rest of "
+                           f"{', '.join(CATALOG_ARRAYS)}")
+    types = len(arrays["catalog_box"]) if present else 0
+    sizes = {"R": records, "R+1": records + 1, "B": boxes, "C": types, "L": grid[0], "W": grid[1]}
     for name, (_, shape) in {**ARRAYS, **OPTIONAL_ARRAYS}.items():
         expected = tuple(sizes.get(d, d) for d in shape)
         if name in arrays and arrays[name].shape != expected:
             raise DatasetError(f"{path}: damaged label shard: '{name}' has shape {list(arrays[name].shape)}, "
                                f"expected {list(expected)} for {records} records of {boxes} boxes")
-    offsets = arrays["offsets"]
-    if offsets[0] != 0 or offsets[-1] != boxes or np.any(np.diff(offsets) < 0):
-        raise DatasetError(f"{path}: damaged label shard: box offsets must rise from 0 to {boxes}, "
-                           f"got {offsets.tolist()[:8]}")
+    # a record may hold no box, never an empty catalog
+    for name, total, what, least in (("offsets", boxes, "box", 0), ("catalog_offsets", types, "catalog", 1)):
+        offsets = arrays.get(name)
+        if offsets is not None and (offsets[0] != 0 or offsets[-1] != total or np.any(np.diff(offsets) < least)):
+            raise DatasetError(f"{path}: damaged label shard: {what} offsets must rise from 0 to {total}, "
+                               f"got {offsets.tolist()[:8]}")
 
 
 def _check_values(path: Path, arrays: dict[str, np.ndarray], scenario: Scenario) -> None:
@@ -221,11 +237,14 @@ def _records(path: Path, arrays: dict[str, np.ndarray], scenario: Scenario) -> l
     count = len(arrays["index"])
     cells = arrays.get("query_cell", np.full((count, 2), NO_CELL))
     failed = arrays.get("query_failed", np.zeros(count, dtype=bool))
+    catalog_offsets = arrays.get("catalog_offsets")
     records = []
     for r, index in enumerate(arrays["index"]):
         rows = slice(offsets[r], offsets[r + 1])
         try:
-            state = rebuild_state(scenario, arrays["box"][rows], arrays["box_orientation"][rows],
+            own = scenario if catalog_offsets is None else _with_catalog(
+                scenario, arrays, slice(catalog_offsets[r], catalog_offsets[r + 1]))
+            state = rebuild_state(own, arrays["box"][rows], arrays["box_orientation"][rows],
                                   arrays["box_cell"][rows], arrays["box_pose"][rows])
             box = _box_from_row(arrays["query_box"][r])
         except PalletError as exc:
@@ -235,6 +254,17 @@ def _records(path: Path, arrays: dict[str, np.ndarray], scenario: Scenario) -> l
         known = None if labelled is None or labelled[r].all() else labelled[r]
         records.append(Record(int(index), query, None if labels is None else labels[r], known))
     return records
+
+
+def _with_catalog(scenario: Scenario, arrays: dict[str, np.ndarray], rows: slice) -> Scenario:
+    """`scenario` with the box catalog stored at `rows` (a record's own); PalletError on a box or count out of range."""
+    from dataclasses import replace
+
+    counts = arrays["catalog_count"][rows]
+    if np.any(counts < 1):
+        raise DatasetError("a catalog count is below 1")
+    catalog = tuple((_box_from_row(row), int(n)) for row, n in zip(arrays["catalog_box"][rows], counts))
+    return replace(scenario, catalog=catalog, box_friction=(), catalog_draw=None)
 
 
 def read_shard(path: str | Path, scenario: Scenario | None = None) -> tuple[Scenario, list[Record]]:
