@@ -23,7 +23,7 @@ def test_the_catalog_describes_every_bundled_asset_and_nothing_else():
 def test_names_are_the_files_and_folders_the_options_need():
     assert {"paper", "quick", "real"} <= set(bundled_names("scenarios"))
     assert {"example", "real_three"} <= set(bundled_names("plans"))
-    assert {"paper", "real"} <= set(bundled_names("checkpoints"))
+    assert {"general", "paper", "real"} <= set(bundled_names("checkpoints"))
     assert {"cell", "cell_nd402"} <= set(bundled_names("calibrations"))
     assert resolve_asset("plans", "example") == asset("plans", "example.json")
     assert resolve_asset("checkpoints", "real") == asset("checkpoints", "real")
@@ -40,7 +40,7 @@ def test_a_path_that_exists_wins_over_a_bundled_name(tmp_path, monkeypatch):
 @pytest.mark.parametrize("value", ["mars", "../plans/example", "paper.yaml"])
 def test_anything_else_names_the_bundled_ones(value, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(PalletError, match=r"neither a path nor a bundled scenario \(bundled: holdout_cartons, .*paper, quick, real"):
+    with pytest.raises(PalletError, match=r"neither a path nor a bundled scenario \(bundled: general, holdout_cartons, .*paper, quick, real"):
         resolve_asset("scenarios", value)
 
 

@@ -40,7 +40,7 @@ def test_a_scenario_no_bundled_planner_serves_is_one_clear_line(tmp_path):
     assert "no bundled planner" in result.output and "'tall'" in result.output
 
 
-@pytest.mark.parametrize("preset", ["paper", "real"])
+@pytest.mark.parametrize("preset", ["general", "paper", "real"])
 def test_bundled_checkpoints_exist_and_are_small(preset):
     folder = asset("checkpoints", preset)
     assert (folder / "policy.pt").is_file() and (folder / "config.json").is_file()

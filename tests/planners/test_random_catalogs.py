@@ -49,7 +49,7 @@ def learned_planners(scenario: Scenario) -> list[tuple[str, object]]:
     from pallet_suite.train.planner import PolicyPlanner
 
     found = []
-    for name in ("paper", "real"):
+    for name in ("general", "paper", "real"):
         try:
             found.append((name, PolicyPlanner.load(asset("checkpoints", name), scenario=scenario)))
         except CheckpointError as exc:
@@ -66,7 +66,7 @@ def test_every_planner_plays_a_random_valid_catalog(seed, paper_pallet):
         assert 0 <= stats.placed <= min(total, MAX_STEPS), name
         assert 0.0 <= stats.utilization <= 1.0, name
     learned = learned_planners(scenario)
-    assert {"paper"} <= {name for name, _ in learned}  # its range covers every one of these pallets
+    assert {"general", "paper"} <= {name for name, _ in learned}  # their range covers every one of these pallets
     for name, planner in learned:
         stats = run_episode(scenario, planner, seed, mask="learned", mask_checkpoint=planner.folder,
                             max_steps=MAX_STEPS)

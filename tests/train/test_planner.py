@@ -209,7 +209,7 @@ def test_eval_help_and_the_asset_catalog_state_the_range_each_bundled_planner_se
     from pallet_suite.train.checkpoint import read_json
 
     text = " ".join(CliRunner().invoke(main, ["eval", "--help"]).output.split())
-    for name in ("paper", "real"):
+    for name in ("general", "paper", "real"):
         trained = RunConfig.from_dict(read_json(asset("checkpoints", name, "config.json"))).load_scenario()
         grid = "x".join(map(str, trained.grid_shape))
         assert f"{name} up to {grid} cells, buffer {trained.buffer_size}," in text
