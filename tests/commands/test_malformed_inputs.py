@@ -243,7 +243,9 @@ CASES = [
     # eval
     Case("eval", "neither a folder nor a bundled checkpoint", lambda d: ["eval", "--checkpoint", "nope"]),
     Case("eval", "neither a file nor a bundled preset", lambda d: ["eval", "--planner", "greedy", "--preset", "mars"]),
-    Case("eval", "neither planner nor checkpoint", lambda d: ["eval", "--preset", "quick", "--episodes", "1"]),
+    Case("eval", "no planner named, none bundled serves", lambda d: [
+        "eval", "--scenario", scenario(d, quick_with(pallet="{length: 30, width: 30, max_height: 10, resolution: 1}")),
+        "--episodes", "1"]),
     Case("eval", "latest.json is a list", lambda d: ["eval", "--checkpoint", run_folder(d, [1]), "--preset", "quick"]),
     Case("eval", "latest.json is a number", lambda d: ["eval", "--checkpoint", run_folder(d, 7), "--preset", "quick"]),
     Case("eval", "latest.json points outside", lambda d: ["eval", "--checkpoint", run_folder(
