@@ -78,8 +78,9 @@ def bundled_planner_for(scenario: Scenario) -> tuple[str, str]:
     trained = {name: RunConfig.from_dict(read_json(bundled_path("checkpoints", name) / CONFIG_FILE)).load_scenario()
                for name in bundled_names("checkpoints")}
     for name, on in trained.items():
-        if (on.catalog_draw is None and scenario.catalog_draw is None and on.catalog == scenario.catalog and on.grid_shape == scenario.grid_shape
-                and on.buffer_size == scenario.buffer_size and on.orientations == scenario.orientations):
+        same_cell = (on.grid_shape, on.buffer_size, on.orientations) == (scenario.grid_shape, scenario.buffer_size,
+                                                                         scenario.orientations)
+        if same_cell and on.catalog_draw is None and scenario.catalog_draw is None and on.catalog == scenario.catalog:
             return name, f"trained on this scenario's catalog ('{on.name}')"
     general = trained.get(GENERAL)
     if general is not None:
@@ -87,8 +88,10 @@ def bundled_planner_for(scenario: Scenario) -> tuple[str, str]:
             check_serves(GENERAL, general, scenario)
         except CheckpointError as exc:
             raise CheckpointError(f"no bundled planner serves the scenario '{scenario.name}': {exc}") from None
-        return GENERAL, f"no bundled planner was trained on the catalog of '{scenario.name}'; {GENERAL} was trained " \
-                        "across random catalogs"
+        if scenario.catalog_draw is not None and scenario.catalog_draw == general.catalog_draw:
+            return GENERAL, "trained on this scenario's catalog draws"
+        return GENERAL, (f"no bundled planner was trained on the catalog of '{scenario.name}'; {GENERAL} was trained "
+                         "across random catalogs")
     raise CheckpointError(f"no bundled planner was trained on the catalog of '{scenario.name}' (bundled: "
                           f"{', '.join(trained)}); name one with --checkpoint or --planner")
 

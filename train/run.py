@@ -29,9 +29,9 @@ from pallet_suite.folder_lock import claim_folder, refuse_links
 from pallet_suite.scenario import Scenario, parse_scenario
 from pallet_suite.schema import check_keys, mapping
 from pallet_suite.train.agent import MASKINGS, POLICIES, AgentConfig, build_agent, normalize, restore_agent, save_agent
-from pallet_suite.train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, NORMALIZER_FILE, STATE_FILE, CsvLog,
-                                           check_run_folder, latest_checkpoint, read_csv, read_json, read_normalizer, read_state,
-                                           save_checkpoint, write_json)
+from pallet_suite.train.checkpoint import (CONFIG_FILE, DEMONSTRATIONS_FILE, LATEST_FILE, NORMALIZER_FILE, STATE_FILE,
+                                           CsvLog, check_run_folder, latest_checkpoint, read_csv, read_json,
+                                           read_normalizer, read_state, save_checkpoint, write_json)
 from pallet_suite.train.envs import EnvSpec, make_vec_env
 from pallet_suite.train.online_mask import CellMaskVecEnv, MaskVecEnv, OnlineMask, OnlineMaskConfig
 from pallet_suite.train.warm_start import WarmStartConfig, warm_start
@@ -121,9 +121,8 @@ def warm_source(path: str | Path, scenario: Scenario) -> tuple[Path, "RunConfig"
     """The checkpoint folder a warm start takes its planner from and that planner's run config; CheckpointError
     in one line unless it holds a per-cell policy that serves `scenario` (so a run folder is made only for a
     warm start that can happen)."""
-    from pallet_suite.train.planner import check_serves
-
     from pallet_suite.bundled import resolve_asset
+    from pallet_suite.train.planner import check_serves
 
     source = latest_checkpoint(resolve_asset("checkpoints", path))
     trained = RunConfig.from_dict(read_json(source / CONFIG_FILE))
