@@ -4,9 +4,10 @@ A scenario with `catalog_draw:` keeps its pallet, buffer, orientations, physics 
 every episode's start draws its box catalog afresh: a number of box types, each with a size on the
 grid, a density (log-uniform: densities span orders of magnitude) and a rigidity within the given
 ranges, then boxes of those types (each one a type drawn at random, every type at least once) until the
-next would take their volume past the drawn share of the pallet, or the box limit is reached. The scenario's own `boxes` stay its reference catalog:
-they set the scales a planner reads box properties against (`pallet_suite.planners.features.BoxScales`)
-and are what a fixed-catalog consumer (the arm targets) would build.
+next would take their volume past the drawn share of the pallet, or the box limit is reached. The
+scenario's own `boxes` stay its reference catalog: they set the scales a planner reads box properties
+against (`pallet_suite.planners.features.BoxScales`); the arm targets, which build one fixed catalog,
+refuse a scenario that draws.
 
     catalog_draw:
       types: [2, 6]          # box types per catalog
@@ -111,11 +112,10 @@ def parse_catalog_draw(data: Any, pallet: tuple[float, float, float], resolution
     if max_boxes < types[1]:
         raise ScenarioError(f"field 'catalog_draw.max_boxes' = {max_boxes} is below the most types drawn "
                             f"({types[1]}): every type gets at least one box")
-    draw = CatalogDraw(types=(int(types[0]), int(types[1])), side=side, height=box_height,
+    return CatalogDraw(types=(int(types[0]), int(types[1])), side=side, height=box_height,
                        density=_range(block, "density", DENSITY), rigidity=_range(block, "rigidity", RIGIDITY),
                        fill=_range(block, "fill", FILL), max_boxes=max_boxes, resolution=resolution,
                        pallet_volume=length * width * height)
-    return draw
 
 
 def _range(block: dict, key: str, bound: Bound | None) -> tuple[float, float]:

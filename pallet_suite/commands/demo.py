@@ -1,8 +1,8 @@
 """`pallet demo`: the main job. The bundled learned planner stacks a few episodes, next to greedy on the same seeds.
 
-Loads the bundled planner trained on the scenario's catalog, else the general one (or `--checkpoint DIR`), and plays seeded episodes in the
-teleport env with the planner's own learned mask; every placement is judged by the MuJoCo stability
-oracle. The physics-aware greedy planner plays the same seeds, so the gap (or the lead) is plain.
+Loads the bundled planner trained on the scenario's catalog, else the general one (or `--checkpoint DIR`),
+and plays seeded episodes in the teleport env with the planner's own learned mask; every placement is
+judged by the MuJoCo stability oracle. The physics-aware greedy planner plays the same seeds, so the gap (or the lead) is plain.
 Prints the Table II metrics of both and writes a picture of the learned planner's best final pallet,
 with the box that ended it, if one did, outlined and named with its verdict.
 """
