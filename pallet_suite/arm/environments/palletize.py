@@ -60,6 +60,22 @@ PARK_PITCH = 0.5
 CALM_SPEED = 0.02        # m/s: a released box slower than this has come to rest
 
 
+def rectangles_overlap(centre_a, half_a, yaw_a: float, centre_b, half_b, yaw_b: float) -> bool:
+    """Whether two rectangles in the plane (centre, half sizes along their own axes, yaw in rad) share area:
+    no separating axis among the four edge normals (touching edges do not count)."""
+    def axes(yaw: float) -> np.ndarray:
+        return np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+
+    frames = ((np.asarray(centre_a, float), np.asarray(half_a, float), axes(yaw_a)),
+              (np.asarray(centre_b, float), np.asarray(half_b, float), axes(yaw_b)))
+    gap = frames[1][0] - frames[0][0]
+    for normal in np.vstack([frames[0][2], frames[1][2]]):
+        reach = sum(float(np.abs(own @ normal) @ half) for _, half, own in frames)
+        if abs(float(gap @ normal)) >= reach - 1e-12:
+            return False
+    return True
+
+
 def _checked_order(order: list[int] | None, count: int) -> list[int] | None:
     """`arrival_order` as given (None: a seeded random order at each reset); PalletError unless it
     names each of the `count` boxes once."""
@@ -205,7 +221,24 @@ class Palletize(ManipulationEnv):
             frames.append((np.array([radius * np.cos(turn), radius * np.sin(turn), last[2]]), yaw))
         self.slot_positions = np.array([base_pos + origin for origin, _ in frames])
         self.slot_yaws = np.array([slot_yaw for _, slot_yaw in frames])
-        self.table_half_size = half + SLOT_MARGIN / 2
+        # Boxes arrive square to their slot, so a table need only hold the largest footprint that way round.
+        self.table_half_size = np.max([p.half_size[:2] for p in phys], axis=0) + SLOT_MARGIN / 2
+        self._check_tables_clear_the_pallet()
+
+    def _check_tables_clear_the_pallet(self) -> None:
+        """PalletError when a buffer table rising above the pallet top reaches over the pallet: a box placed
+        under the table's top there would be stopped by the table (the planner's pallet is free space)."""
+        pallet_half = self.pallet_size_m / 2
+        pallet_centre = self.pallet_origin[:2] + pallet_half
+        for k, (slot, yaw) in enumerate(zip(self.slot_positions, self.slot_yaws)):
+            if slot[2] <= self.pallet_origin[2]:
+                continue
+            if rectangles_overlap(pallet_centre, pallet_half, 0.0, slot[:2], self.table_half_size, float(yaw)):
+                size = 2 * self.table_half_size * 100
+                raise PalletError(
+                    f"buffer slot {k}'s table ({size[0]:.0f} x {size[1]:.0f} cm, for the scenario's largest boxes "
+                    f"plus {SLOT_MARGIN * 100:.0f} cm) reaches over the pallet in cell geometry "
+                    f"'{self.scenario.arm or DEFAULT_CELL}': its boxes are too large for that slot")
 
     def pallet_to_world(self, pos) -> np.ndarray:
         """World position of a point given in the pallet (teleport oracle) frame."""
@@ -227,7 +260,7 @@ class Palletize(ManipulationEnv):
         if self.robot_names[0].lower() == self.geometry.robot:
             robot.init_qpos = self.geometry.home.copy()  # every planned placement starts and ends there
         arena = PalletArena(self.pallet_origin, self.pallet_size_m, self.slot_positions, self.table_half_size,
-                            self.scenario.pallet_friction)
+                            self.slot_yaws, self.scenario.pallet_friction)
         arena.set_origin([0, 0, 0])
         self.boxes = []
         for i, box in enumerate(self.box_types):

@@ -39,10 +39,11 @@ class PalletArena(Arena):
 
     `pallet_origin` is the world position of the pallet's (x=0, y=0) corner on its top face: the
     teleport oracle's frame. `slot_positions` are the world positions where an arriving box's bottom
-    centre rests; each gets a square table `table_half_size` (m) either side, its top at the slot.
+    centre rests; each gets a table `table_half_size` (m, along the slot's own axes) either side, turned by
+    its slot's yaw (`slot_yaws`, rad), its top at the slot.
     """
 
-    def __init__(self, pallet_origin, pallet_size_m, slot_positions, table_half_size: float,
+    def __init__(self, pallet_origin, pallet_size_m, slot_positions, table_half_size, slot_yaws,
                  pallet_friction: float = PALLET_TOP_FRICTION) -> None:
         """`pallet_friction`: the scenario's box-pallet coefficient; the pallet outranks the boxes (`priority`), so
         it governs their contacts with the pallet, as in the teleport scene."""
@@ -62,8 +63,10 @@ class PalletArena(Arena):
         eye = top + CAMERA_OFFSET
         self.worldbody.append(ET.Element("camera", name="cellview", mode="fixed", pos=_vec(eye),
                                          xyaxes=_vec(look_at_xyaxes(eye, focus))))
-        for k, slot in enumerate(self.slot_positions):
+        half_x, half_y = (float(h) for h in table_half_size)
+        for k, (slot, yaw) in enumerate(zip(self.slot_positions, slot_yaws)):
             self.worldbody.append(ET.Element("geom", name=f"buffer_table{k}", type="box",
-                                             size=_vec([table_half_size, table_half_size, slot[2] / 2]),
+                                             size=_vec([half_x, half_y, slot[2] / 2]),
                                              pos=_vec([slot[0], slot[1], slot[2] / 2]),
+                                             quat=_vec([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]),
                                              friction=PALLET_FRICTION, rgba="0.35 0.35 0.4 1", group="1"))
