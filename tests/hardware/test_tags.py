@@ -98,6 +98,17 @@ def test_registry_matches_the_real_preset(registry, real):
     assert registry.box(4) == Box((12, 6, 8), 1500, 3)
 
 
+def test_bundled_holdout_cartons_registry_names_that_catalogue_box_for_box():
+    """The hold-out cartons are built on the real-cell dry run with their own tags (`--tags`)."""
+    from pallet_suite.resources import ASSETS_DIR
+    from pallet_suite.scenario import load_scenario
+
+    registry = load_registry(ASSETS_DIR / "tags" / "holdout_cartons.yaml")
+    registry.check_scenario(load_scenario(preset="holdout_cartons"))
+    with pytest.raises(TagError, match="does not match"):
+        registry.check_scenario(load_scenario(preset="real"))
+
+
 def test_registry_that_differs_from_the_scenario_is_refused(registry, real):
     boxes = dict(registry.boxes)
     boxes[8] = Box((12, 12, 5), 150, 0.6)
