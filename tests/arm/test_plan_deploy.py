@@ -59,3 +59,19 @@ def test_an_unexecuted_placement_is_reported_and_exits_1(monkeypatch):
 def test_an_arrival_order_that_is_not_a_permutation_is_refused():
     with pytest.raises(PalletError, match="arrival_order must name each of the 9 boxes once"):
         robosuite.make("Palletize", robots="UR5e", preset="real", arrival_order=[0, 0, 1])
+
+
+def test_a_low_carton_at_the_pallet_edge_beside_the_infeed_lands_flat(tmp_path):
+    """With a 16-in carton in the plan, the infeed table was once sized for any yaw and reached over the
+    pallet's far edge 10 cm above its top: a 5-in carton put down at (0, 12) came to rest on it, tilted."""
+    wide, low = Box((16, 12, 6), 500, 3), Box((12, 12, 5), 180, 0.5)
+    plan = tmp_path / "edge.json"
+    plan.write_text(json.dumps({"preset": "holdout_cartons", "placements": [
+        {"box": wide.to_dict(), "cell": [8, 0], "orientation": 0},
+        {"box": low.to_dict(), "cell": [0, 12], "orientation": 0}]}))
+    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", str(plan), "--json"])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.stdout)["placements"]
+    assert [r["cell"] for r in rows] == [[8, 0], [0, 12]]
+    assert all(r["arm"]["ok"] and r["arm_verdict"]["stable"] for r in rows)
+    assert rows[1]["arm_verdict"]["tilt_deg"] < 1.0 and abs(rows[1]["pose_error"]["z"]) < 0.1
