@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Sequence
 
 import numpy as np
@@ -140,6 +140,7 @@ class FootprintTerms:
     footprint: Footprint
     flat: dict[str, np.ndarray]  # float[n, m] drop, corner, support, on_soft, on_hard, floor
     under: np.ndarray            # int[n, m] summed column heights under the footprint
+    sides: np.ndarray            # int[n, m, 2 (lx + ly)] side neighbours' heights over the box's bottom
 
     @classmethod
     def of(cls, pallet: PalletState, footprint: Footprint, context: StepContext,
@@ -154,7 +155,8 @@ class FootprintTerms:
         flat = {"drop": below / height, "corner": bottom_left((length, width))[:n, :m],
                 "support": np.where(below == 0, 1.0, footprint.count / area), "on_soft": on_soft,
                 "on_hard": on_hard, "floor": (below == 0).astype(np.float64)}
-        return cls(pallet, footprint, flat, window_sum(pallet.heightmap, (lx, ly)))
+        return cls(pallet, footprint, flat, window_sum(pallet.heightmap, (lx, ly)),
+                   _side_heights(pallet.heightmap, (lx, ly), height) - below.astype(np.int64)[:, :, None])
 
     def terms(self, lz: int, context: StepContext) -> dict[str, np.ndarray]:
         """Every term of `TERMS` as float[n, m] for a box `lz` cells high on this footprint."""
@@ -167,7 +169,7 @@ class FootprintTerms:
         computed = {
             "top": top / height,
             "gap": (below * area - self.under) / (area * lz),
-            "contact": _side_contact(self.pallet.heightmap, (lx, ly, lz), below, height),
+            "contact": np.clip(self.sides, 0, lz).sum(axis=2) / (2 * (lx + ly) * lz),
             "headroom": ((headroom > 0) & (headroom < context.smallest_side)) * headroom / height,
         }
         return {name: self.flat[name] if name in self.flat else computed[name] for name in TERMS}
@@ -215,35 +217,44 @@ def pad_corners(values: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return out
 
 
-def _side_contact(heightmap: np.ndarray, extent: tuple[int, int, int], drop: np.ndarray, height: int) -> np.ndarray:
-    """float[n, m]: share of the box's four side faces touching a wall or a neighbouring stack."""
-    lx, ly, lz = extent
+def _side_heights(heightmap: np.ndarray, footprint: tuple[int, int], height: int) -> np.ndarray:
+    """int[n, m, 2 (lx + ly)]: at each corner where the footprint is on the pallet, the heights of the
+    columns along its four sides (low x, high x, low y, high y), a wall beyond the pallet's edge counting
+    as 4 x `height` (higher than any box side). The contact term clips them to the box's side, so a
+    footprint's neighbours are gathered once for every box height that shares it (one gather instead of
+    four sliding windows per option)."""
     padded = np.pad(heightmap, 1, constant_values=height * 4)
-    n, m = drop.shape
+    return padded.ravel()[_side_index(*heightmap.shape, *footprint)]
 
-    def touch(strips: np.ndarray) -> np.ndarray:
-        # strips: (n, m, k) neighbour heights along one side -> summed touching height per cell.
-        return np.clip(strips - drop[:, :, None], 0, lz).sum(axis=2)
 
-    rows = sliding_window_view(padded, (1, ly))[:, :, 0, :]   # (L+2, W+3-ly, ly)
-    cols = sliding_window_view(padded, (lx, 1))[:, :, :, 0]   # (L+3-lx, W+2, lx)
-    left = touch(rows[0:n, 1:m + 1])
-    right = touch(rows[lx + 1:lx + 1 + n, 1:m + 1])
-    front = touch(cols[1:n + 1, 0:m])
-    back = touch(cols[1:n + 1, ly + 1:ly + 1 + m])
-    return (left + right + front + back) / (2 * (lx + ly) * lz)
+@lru_cache(maxsize=None)
+def _side_index(length: int, width: int, lx: int, ly: int) -> np.ndarray:
+    """Flat indices into the (L + 2) x (W + 2) padded heightmap of `_side_heights`' columns (a footprint
+    at corner (x, y) covers padded rows x + 1 .. x + lx and columns y + 1 .. y + ly)."""
+    n, m, row = length - lx + 1, width - ly + 1, width + 2
+    x, y = np.arange(n)[:, None, None], np.arange(m)[None, :, None]
+    along_y, along_x = np.arange(ly)[None, None, :], np.arange(lx)[None, None, :]
+    sides = [x * row + y + 1 + along_y, (x + lx + 1) * row + y + 1 + along_y,
+             (x + 1 + along_x) * row + y, (x + 1 + along_x) * row + y + ly + 1]
+    index = np.concatenate([np.broadcast_to(side, (n, m, side.shape[2])) for side in sides], axis=2)
+    index.setflags(write=False)
+    return index
 
 
 def _support_shares(pallet: PalletState, footprint: Footprint, hard_rigidity: float,
                     top_rigidity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(soft share, hard share) of the footprint resting on soft / hard box tops, float[n, m] each."""
+    """(soft share, hard share) of the footprint resting on soft / hard box tops, float[n, m] each.
+
+    Counted, not summed: off the floor every column meeting the bottom is a box top, soft or hard, so the
+    hard count is the rest of `footprint.count`; on the floor no box top meets it."""
     heightmap = pallet.heightmap
     top_rigidity = top_values(pallet, pallet.voxels[1]) if top_rigidity is None else top_rigidity
-    hard_top = (heightmap > 0) & (top_rigidity >= hard_rigidity)
-    soft_top = (heightmap > 0) & ~hard_top
+    soft_top = (heightmap > 0) & (top_rigidity < hard_rigidity)
     lx, ly, _ = footprint.extent
-    soft, hard = footprint.touched_sum(np.stack([soft_top, hard_top]).astype(np.float64)) / (lx * ly)
-    return soft, hard
+    touching = footprint.touching.reshape(*footprint.below.shape, lx * ly)  # one contiguous axis: a faster sum
+    soft = (touching & sliding_window_view(soft_top, (lx, ly)).reshape(touching.shape)).sum(axis=2)
+    hard = np.where(footprint.below > 0, footprint.count - soft, 0)
+    return soft / (lx * ly), hard / (lx * ly)
 
 
 def top_values(pallet: PalletState, voxels: np.ndarray) -> np.ndarray:
