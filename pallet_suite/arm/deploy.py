@@ -157,6 +157,28 @@ def _gather_demo(raw_dir: str, record: Path, info: str) -> tuple[str | None, str
                   "and none did")
 
 
+def torque_summary(placements: list[dict]) -> dict:
+    """How hard the arm's motors had to work: the placements whose holding torque passed a motor's limit
+    (`Palletize.take_torque_peak`: robosuite applies a held box's dynamics beside the motors, so the simulated
+    arm carries what a real one could not), and the largest (share of its limit) with its joint."""
+    arms = [p["arm"] for p in placements]
+    worst = max(arms, key=lambda a: a["peak_torque_ratio"], default=None)
+    return {"torque_over_limit": sum(a["peak_torque_ratio"] > 1.0 for a in arms),
+            "peak_torque_ratio": None if worst is None else worst["peak_torque_ratio"],
+            "peak_torque_joint": None if worst is None else worst["peak_torque_joint"]}
+
+
+def torque_warning(summary: dict) -> str | None:
+    """The line that says a run asked more of the arm's motors than they give, None when it did not."""
+    over = summary.get("torque_over_limit")
+    if not over:
+        return None
+    return (f"warning: {over} of {summary['placements']} placements needed more torque than the "
+            f"{summary['robot']}'s motors give just to hold the arm and its box (up to "
+            f"{summary['peak_torque_ratio']:.2f}x the limit, {summary['peak_torque_joint']}): robosuite carried "
+            "them, a real arm would stop or sag; see each placement's arm.peak_torque_ratio")
+
+
 def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1, seed: int = 0,
                          robot: str = "UR5e", video: str | None = None, record: str | None = None,
                          progress: bool = True, controller: str | dict | None = None,
@@ -209,6 +231,7 @@ def run_robosuite_deploy(scenario: Scenario, planner: Planner, episodes: int = 1
     summary.update({
         "robot": robot, "scenario": scenario.name,
         "arm_failures": sum(p["arm_verdict"] is None for p in placements),
+        **torque_summary(placements),
         "pose_error_xy_median": statistics.median(errors) if errors else None,
         "pose_error_xy_max": max(errors) if errors else None,
         "demo": demo_path, "demo_error": demo_error, "video": video,

@@ -69,10 +69,12 @@ class Execution:
     body: int | None = None
     placed: PlacedBox | None = None
     planned: np.ndarray = field(default_factory=lambda: np.zeros(8))   # pallet-frame pose, as the oracle's
+    torque: float = 0.0             # the largest joint torque demand over the placement, as a share of its limit
+    torque_joint: str | None = None  # the joint that made it
 
     def as_dict(self) -> dict:
         return {"ok": self.ok, "failure": self.failure, "phase": self.phase, "detail": self.detail,
-                "steps": self.steps}
+                "steps": self.steps, "peak_torque_ratio": round(self.torque, 3), "peak_torque_joint": self.torque_joint}
 
 
 class ArmFailure(Exception):
@@ -125,6 +127,7 @@ class PlacementExecutor:
         body, planned = env.target_body, env.target_pose.copy()
         result = Execution(ok=False, body=body, placed=placed, planned=planned)
         start = self.steps
+        env.take_torque_peak()
         try:
             self._carry(body, placed, planned)
             result.ok = True
@@ -136,6 +139,9 @@ class PlacementExecutor:
                 except ArmFailure:  # the contact that failed the placement may still be there: it is reported
                     pass
         result.steps = self.steps - start
+        peak = env.take_torque_peak()
+        joint = int(np.argmax(peak))
+        result.torque, result.torque_joint = float(peak[joint]), env.arm_joint_names[joint]
         return result
 
     def _carry(self, body: int, placed: PlacedBox, planned: np.ndarray) -> None:

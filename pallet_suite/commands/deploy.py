@@ -154,7 +154,7 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
         scenario, plan = plan_inputs(ctx, plan_file)
     with stdout_to_stderr(as_json):  # robosuite and MuJoCo print: --json keeps stdout for the report
         if target == "robosuite":
-            from pallet_suite.arm.deploy import VideoSettings, run_robosuite_deploy
+            from pallet_suite.arm.deploy import VideoSettings, run_robosuite_deploy, torque_warning
 
             output_file(video, "--video", (".mp4",))
             output_folder(record, "--record")
@@ -174,6 +174,8 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
             report = run_robosuite_deploy(scenario, planner, episodes=episodes, seed=seed, robot=robot,
                                           video=video, record=record, progress=not as_json, controller=controller,
                                           video_settings=settings, verbose=verbose, arrival_order=order)
+            if warning := torque_warning(report["summary"]):
+                click.echo(warning, err=True)
         else:
             from pallet_suite.hardware.can.bus import resolve_bus
             from pallet_suite.hardware.deploy import check_inputs, run_hardware_deploy

@@ -75,3 +75,34 @@ def test_a_low_carton_at_the_pallet_edge_beside_the_infeed_lands_flat(tmp_path):
     assert [r["cell"] for r in rows] == [[8, 0], [0, 12]]
     assert all(r["arm"]["ok"] and r["arm_verdict"]["stable"] for r in rows)
     assert rows[1]["arm_verdict"]["tilt_deg"] < 1.0 and abs(rows[1]["pose_error"]["z"]) < 0.1
+
+
+def test_a_box_too_heavy_for_the_arm_s_motors_is_reported_beside_one_it_carries(tmp_path):
+    """A 17 kg carton at the pallet's far corner needs more than the UR5e's 150 N m at the shoulder just to be
+    held there; a 1.4 kg one about a third of it. robosuite carries both (the box's share is applied beside
+    the motors), so the report and a warning line say which one a real arm could not."""
+    heavy, light = Box((12, 12, 6), 1200, 3), Box((12, 12, 4), 150, 0.6)
+    plan = tmp_path / "heavy.json"
+    plan.write_text(json.dumps({"preset": "real", "placements": [
+        {"box": heavy.to_dict(), "cell": [12, 12], "orientation": 0},
+        {"box": light.to_dict(), "cell": [0, 0], "orientation": 0}]}))
+    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", str(plan), "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    heavy_arm, light_arm = (row["arm"] for row in report["placements"])
+    assert heavy_arm["peak_torque_ratio"] > 1.0 > 0.5 > light_arm["peak_torque_ratio"] > 0.1
+    assert heavy_arm["peak_torque_joint"] == "robot0_shoulder_lift_joint"
+    summary = report["summary"]
+    assert (summary["torque_over_limit"], summary["peak_torque_ratio"]) == (1, heavy_arm["peak_torque_ratio"])
+    assert "warning: 1 of 2 placements needed more torque than the UR5e's motors give" in result.stderr
+
+
+def test_torque_summary_counts_placements_over_the_limit_and_names_the_worst():
+    from pallet_suite.arm.deploy import torque_summary, torque_warning
+
+    rows = [{"arm": {"peak_torque_ratio": r, "peak_torque_joint": j}} for r, j in ((0.4, "a"), (1.2, "b"), (0.9, "c"))]
+    summary = torque_summary(rows)
+    assert summary == {"torque_over_limit": 1, "peak_torque_ratio": 1.2, "peak_torque_joint": "b"}
+    assert torque_warning({**summary, "placements": 3, "robot": "UR5e"}).startswith("warning: 1 of 3 placements")
+    assert torque_warning({**torque_summary(rows[:1]), "placements": 1, "robot": "UR5e"}) is None
+    assert torque_summary([]) == {"torque_over_limit": 0, "peak_torque_ratio": None, "peak_torque_joint": None}

@@ -76,6 +76,22 @@ def rectangles_overlap(centre_a, half_a, yaw_a: float, centre_b, half_b, yaw_b: 
     return True
 
 
+def _joint_motors(model, dofs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(actuator index, torque limit in N m) of the motor driving each of the arm's `dofs`; PalletError for a
+    joint that no torque-limited joint motor drives (the torque checks would have no limit to judge by)."""
+    actuators, limits = [], []
+    for dof in dofs:
+        joint = model.dof_jntid[dof]
+        drives = np.flatnonzero((model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
+                                & (model.actuator_trnid[:, 0] == joint))
+        if len(drives) != 1 or not model.actuator_ctrllimited[drives[0]]:
+            raise PalletError(f"arm joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, joint)} has no single "
+                              "torque-limited motor")
+        actuators.append(int(drives[0]))
+        limits.append(abs(model.actuator_gear[drives[0], 0]) * np.abs(model.actuator_ctrlrange[drives[0]]).max())
+    return np.array(actuators), np.array(limits)
+
+
 def _checked_order(order: list[int] | None, count: int) -> list[int] | None:
     """`arrival_order` as given (None: a seeded random order at each reset); PalletError unless it
     names each of the `count` boxes once."""
@@ -290,6 +306,11 @@ class Palletize(ManipulationEnv):
         self.eef_site_id = model.site(self._eef_site_name).id
         self.arm_dofs = np.array(self.robots[0]._ref_joint_vel_indexes)
         self.box_masses = np.array([model.body_subtreemass[i] for i in self.box_body_ids])
+        self.arm_actuators, self.arm_torque_limits = _joint_motors(model, self.arm_dofs)
+        self.arm_joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, model.dof_jntid[d])
+                                for d in self.arm_dofs]
+        self.torque_peak = np.zeros(len(self.arm_dofs))
+        self.holding_torque = np.zeros(len(self.arm_dofs))
         self.check_options()
 
     def check_options(self) -> None:
@@ -474,6 +495,16 @@ class Palletize(ManipulationEnv):
         if policy_step:
             self._update_vacuum(action[-1] > 0)
         self._compensate_payload()
+        np.maximum(self.torque_peak, np.abs(self.holding_torque), out=self.torque_peak)
+
+    def take_torque_peak(self) -> np.ndarray:
+        """Each arm joint's largest holding torque since the last call, as a share of its motor's limit; resets
+        the peak. The holding torque (`_compensate_payload`) is what the motors must give to carry the arm and
+        the held box along the path at its speed without accelerating: the least a real arm needs (its
+        accelerations ask for more). robosuite applies the held box's share beside the motors, so a simulated
+        arm carries a box whose holding torque is over 1 (past a motor's limit) where a real one could not."""
+        peak, self.torque_peak = self.torque_peak / self.arm_torque_limits, np.zeros(len(self.arm_dofs))
+        return peak
 
     def _update_vacuum(self, on: bool) -> None:
         data = self.sim.data._data
@@ -527,10 +558,14 @@ class Palletize(ManipulationEnv):
         joint torques added here are those that give the box, rigidly on the tool, the acceleration
         the controller asks of the arm (its command less its bias compensation, through the arm's
         mass matrix), plus the box's weight and its velocity-dependent (centripetal, gyroscopic)
-        forces, so arm and box respond to the controller as the arm alone does."""
+        forces, so arm and box respond to the controller as the arm alone does. Beside them it keeps
+        `holding_torque`: the arm's own bias torques plus the box's weight and velocity terms, what the
+        motors must give before any acceleration (`take_torque_peak`)."""
         data, model = self.sim.data._data, self.sim.model._model
         dofs = self.arm_dofs
+        arm = self.robots[0].part_controllers["right"]
         data.qfrc_applied[dofs] = 0.0
+        self.holding_torque = np.array(arm.torque_compensation, dtype=float)
         if self.held is None:
             return
         body = self.box_body_ids[self.held]
@@ -539,16 +574,20 @@ class Palletize(ManipulationEnv):
         mujoco.mj_jac(model, data, jac[:3], jac[3:], point, self.eef_body_id)
         mujoco.mj_jacDot(model, data, jac_dot[:3], jac_dot[3:], point, self.eef_body_id)
         jac, jac_dot = jac[:, dofs], jac_dot[:, dofs]
-        arm = self.robots[0].part_controllers["right"]
         qdd = np.linalg.solve(arm.mass_matrix, arm.torques - arm.torque_compensation)
         mass = self.box_masses[self.held]
         rot = data.ximat[body].reshape(3, 3)
         inertia = rot @ np.diag(model.body_inertia[body]) @ rot.T
-        acc = jac @ qdd + jac_dot @ data.qvel[dofs]
+        moving = jac_dot @ data.qvel[dofs]
+        acc = jac @ qdd + moving
         omega = jac[3:] @ data.qvel[dofs]
+        gyroscopic = np.cross(omega, inertia @ omega)
         force = mass * (acc[:3] + [0.0, 0.0, GRAVITY])
-        torque = inertia @ acc[3:] + np.cross(omega, inertia @ omega)
+        torque = inertia @ acc[3:] + gyroscopic
         data.qfrc_applied[dofs] = jac.T @ np.concatenate([force, torque])
+        # what of it the box asks for without the commanded acceleration: its weight and its speed's forces
+        self.holding_torque += jac.T @ np.concatenate([mass * (moving[:3] + [0.0, 0.0, GRAVITY]),
+                                                       inertia @ moving[3:] + gyroscopic])
 
     # ---- reward and success ----------------------------------------------------------------
     def pile_factor(self) -> float:
