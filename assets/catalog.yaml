@@ -4,6 +4,7 @@
 # `--plan real_three`, `--checkpoint real`, `--calibration cell_nd402`); a path that exists wins.
 scenarios:
   general: "training distribution (issue 22): the paper's pallet and buffer, a new catalog of 2-6 random box types every episode"
+  general_cell: "training distribution (issue 22): the real cell (pallet, buffer 1, rotation about z, arm), a new catalog of 2-8 random box types every episode"
   holdout_cartons: "hold-out (issue 22; never trained on): the real cell's pallet and arm, 10 cartons of 8 new sizes, buffer 1"
   holdout_flat: "hold-out (issue 22; never trained on): the paper's pallet, 48 mostly flat boxes of 5 new types, buffer 5"
   holdout_soft_heavy: "hold-out (issue 22; never trained on): the paper's pallet, 38 mostly soft heavy boxes of 5 types, buffer 5"
