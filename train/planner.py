@@ -37,9 +37,6 @@ from pallet_suite.train.cell_planner import CellPolicyPlanner
 from pallet_suite.train.checkpoint import CONFIG_FILE, latest_checkpoint, read_json
 from pallet_suite.train.observation import ObservationCodec
 
-GENERAL = "general"  # the bundled planner trained across catalogs (assets/scenarios/general.yaml)
-
-
 def served_range(trained: Scenario, convolutional: bool = True) -> str:
     """What a planner trained on `trained` serves, in words (`check_serves`'s rule)."""
     grid = "x".join(map(str, trained.grid_shape))
@@ -69,31 +66,57 @@ def check_serves(path: str | Path, trained: Scenario, scenario: Scenario, convol
 
 
 def bundled_planner_for(scenario: Scenario) -> tuple[str, str]:
-    """(name, why) of the bundled checkpoint that plans `scenario` when the user names none: the dedicated one
-    trained on its very catalog, grid, buffer and orientations where there is one, else the general one (trained
-    across catalogs) where it serves the scenario; CheckpointError in one line when none serves it."""
+    """(name, why) of the bundled checkpoint that plans `scenario` when the user names none (`choose_planner`
+    among the bundled ones); CheckpointError in one line when none serves it."""
     from pallet_suite.bundled import bundled_names, bundled_path
     from pallet_suite.train.run import RunConfig
 
     trained = {name: RunConfig.from_dict(read_json(bundled_path("checkpoints", name) / CONFIG_FILE)).load_scenario()
                for name in bundled_names("checkpoints")}
+    return choose_planner(trained, scenario)
+
+
+CELL_FIELDS = ("grid_shape", "buffer_size", "orientations", "arm")  # what a cell is, beside its boxes
+
+
+def cell_likeness(a: Scenario, b: Scenario) -> int:
+    """How many of a cell's fields (grid, buffer, orientations, arm) two scenarios share: 4 on the same cell."""
+    return sum(getattr(a, field) == getattr(b, field) for field in CELL_FIELDS)
+
+
+def choose_planner(trained: dict[str, Scenario], scenario: Scenario) -> tuple[str, str]:
+    """(name, why) of the planner among `trained` (name -> the scenario it was trained on) that plans `scenario`:
+    the dedicated one trained on its very catalog on its cell where there is one; else a general one (trained
+    across catalog draws) that serves it: the one trained on these very draws, else on this scenario's cell
+    (grid, buffer, orientations, arm) or the nearest to it (`cell_likeness`; ties: the first by name);
+    CheckpointError in one line when none serves it."""
     for name, on in trained.items():
-        same_cell = (on.grid_shape, on.buffer_size, on.orientations) == (scenario.grid_shape, scenario.buffer_size,
+        same_grid = (on.grid_shape, on.buffer_size, on.orientations) == (scenario.grid_shape, scenario.buffer_size,
                                                                          scenario.orientations)
-        if same_cell and on.catalog_draw is None and scenario.catalog_draw is None and on.catalog == scenario.catalog:
+        if same_grid and on.catalog_draw is None and scenario.catalog_draw is None and on.catalog == scenario.catalog:
             return name, f"trained on this scenario's catalog ('{on.name}')"
-    general = trained.get(GENERAL)
-    if general is not None:
+    general = {name: on for name, on in sorted(trained.items()) if on.catalog_draw is not None}
+    if not general:
+        raise CheckpointError(f"no bundled planner was trained on the catalog of '{scenario.name}' (bundled: "
+                              f"{', '.join(trained)}); name one with --checkpoint or --planner")
+    refusals = {}
+    for name, on in general.items():
         try:
-            check_serves(GENERAL, general, scenario)
+            check_serves(name, on, scenario)
         except CheckpointError as exc:
-            raise CheckpointError(f"no bundled planner serves the scenario '{scenario.name}': {exc}") from None
-        if scenario.catalog_draw is not None and scenario.catalog_draw == general.catalog_draw:
-            return GENERAL, "trained on this scenario's catalog draws"
-        return GENERAL, (f"no bundled planner was trained on the catalog of '{scenario.name}'; {GENERAL} was trained "
-                         "across random catalogs")
-    raise CheckpointError(f"no bundled planner was trained on the catalog of '{scenario.name}' (bundled: "
-                          f"{', '.join(trained)}); name one with --checkpoint or --planner")
+            refusals[name] = str(exc)
+    serving = {name: on for name, on in general.items() if name not in refusals}
+    if not serving:
+        raise CheckpointError(f"no bundled planner serves the scenario '{scenario.name}': {'; '.join(refusals.values())}")
+    for name, on in serving.items():
+        if (scenario.catalog_draw is not None and scenario.catalog_draw == on.catalog_draw
+                and cell_likeness(on, scenario) == len(CELL_FIELDS)):
+            return name, "trained on this scenario's catalog draws"
+    name = max(serving, key=lambda n: cell_likeness(serving[n], scenario))  # max keeps the first of equals
+    where = ("on this scenario's cell" if cell_likeness(serving[name], scenario) == len(CELL_FIELDS)
+             else "on the nearest cell that serves it")
+    return name, (f"no bundled planner was trained on the catalog of '{scenario.name}'; {name} was trained "
+                  f"across random catalogs {where}")
 
 
 def eval_mask_name(mask: str) -> str:

@@ -45,3 +45,24 @@ def test_checkpoint_auto_with_a_planner_is_refused():
     result = CliRunner().invoke(main, ["eval", "--preset", "paper", "--checkpoint", "auto", "--planner", "greedy",
                                        "--episodes", "1"])
     assert result.exit_code == 2 and "not both" in result.output
+
+
+def test_a_general_planner_trained_on_the_scenario_s_cell_is_chosen_over_one_that_only_serves_it():
+    """Two general planners serve the real cell's catalogs (the paper cell's one as a larger grid, buffer and set of
+    orientations); the one trained on that cell (grid, buffer, orientations and arm), or nearest to it, plans them."""
+    from pallet_suite.train.planner import choose_planner
+
+    paper_cell = load_scenario("general")
+    real_cell = parse_scenario({**load_scenario("general").to_dict(), "name": "real_cell",
+                                **{k: v for k, v in load_scenario("real").to_dict().items()
+                                   if k in ("pallet", "buffer_size", "orientations", "arm")}})
+    trained = {"general": paper_cell, "general_real": real_cell, "real": load_scenario("real")}
+    assert choose_planner(trained, load_scenario("holdout_cartons"))[0] == "general_real"
+    assert choose_planner(trained, load_scenario("real"))[0] == "real"
+    assert choose_planner(trained, load_scenario("holdout_flat"))[0] == "general"
+    no_arm = parse_scenario({k: v for k, v in load_scenario("holdout_cartons").to_dict().items() if k != "arm"})
+    name, why = choose_planner(trained, no_arm)
+    assert name == "general_real" and "on the nearest cell that serves it" in why  # all but the arm in common
+    assert "on this scenario's cell" in choose_planner(trained, load_scenario("holdout_cartons"))[1]
+    with pytest.raises(CheckpointError, match="no bundled planner was trained on the catalog"):
+        choose_planner({"real": load_scenario("real")}, load_scenario("holdout_cartons"))
