@@ -40,7 +40,8 @@ def test_a_path_that_exists_wins_over_a_bundled_name(tmp_path, monkeypatch):
 @pytest.mark.parametrize("value", ["mars", "../plans/example", "paper.yaml"])
 def test_anything_else_names_the_bundled_ones(value, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(PalletError, match=r"neither a path nor a bundled scenario \(bundled: general, general_cell, holdout_cartons, .*paper, quick, real"):
+    with pytest.raises(PalletError, match=r"neither a path nor a bundled scenario \(bundled: general, general_cell, "
+                                          r"holdout_cartons, .*paper, quick, real"):
         resolve_asset("scenarios", value)
 
 

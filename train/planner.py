@@ -37,6 +37,9 @@ from pallet_suite.train.cell_planner import CellPolicyPlanner
 from pallet_suite.train.checkpoint import CONFIG_FILE, latest_checkpoint, read_json
 from pallet_suite.train.observation import ObservationCodec
 
+CELL_FIELDS = ("grid_shape", "buffer_size", "orientations", "arm")  # what a cell is, beside its boxes
+
+
 def served_range(trained: Scenario, convolutional: bool = True) -> str:
     """What a planner trained on `trained` serves, in words (`check_serves`'s rule)."""
     grid = "x".join(map(str, trained.grid_shape))
@@ -76,9 +79,6 @@ def bundled_planner_for(scenario: Scenario) -> tuple[str, str]:
     return choose_planner(trained, scenario)
 
 
-CELL_FIELDS = ("grid_shape", "buffer_size", "orientations", "arm")  # what a cell is, beside its boxes
-
-
 def cell_likeness(a: Scenario, b: Scenario) -> int:
     """How many of a cell's fields (grid, buffer, orientations, arm) two scenarios share: 4 on the same cell."""
     return sum(getattr(a, field) == getattr(b, field) for field in CELL_FIELDS)
@@ -86,14 +86,14 @@ def cell_likeness(a: Scenario, b: Scenario) -> int:
 
 def choose_planner(trained: dict[str, Scenario], scenario: Scenario) -> tuple[str, str]:
     """(name, why) of the planner among `trained` (name -> the scenario it was trained on) that plans `scenario`:
-    the dedicated one trained on its very catalog on its cell where there is one; else a general one (trained
-    across catalog draws) that serves it: the one trained on these very draws, else on this scenario's cell
-    (grid, buffer, orientations, arm) or the nearest to it (`cell_likeness`; ties: the first by name);
-    CheckpointError in one line when none serves it."""
+    the dedicated one, trained on its very catalog with its grid, buffer and orientations, where there is one;
+    else a general one (trained across catalog draws) that serves it: the one trained on these very draws on
+    this very cell, else the one trained on the cell nearest this scenario's (`cell_likeness`: grid, buffer,
+    orientations, arm; ties: the first by name); CheckpointError in one line when none serves it."""
     for name, on in trained.items():
-        same_grid = (on.grid_shape, on.buffer_size, on.orientations) == (scenario.grid_shape, scenario.buffer_size,
-                                                                         scenario.orientations)
-        if same_grid and on.catalog_draw is None and scenario.catalog_draw is None and on.catalog == scenario.catalog:
+        same_layout = (on.grid_shape, on.buffer_size, on.orientations) == (
+            scenario.grid_shape, scenario.buffer_size, scenario.orientations)
+        if same_layout and on.catalog_draw is None and scenario.catalog_draw is None and on.catalog == scenario.catalog:
             return name, f"trained on this scenario's catalog ('{on.name}')"
     general = {name: on for name, on in sorted(trained.items()) if on.catalog_draw is not None}
     if not general:
@@ -107,7 +107,8 @@ def choose_planner(trained: dict[str, Scenario], scenario: Scenario) -> tuple[st
             refusals[name] = str(exc)
     serving = {name: on for name, on in general.items() if name not in refusals}
     if not serving:
-        raise CheckpointError(f"no bundled planner serves the scenario '{scenario.name}': {'; '.join(refusals.values())}")
+        raise CheckpointError(f"no bundled planner serves the scenario '{scenario.name}': "
+                              f"{'; '.join(refusals.values())}")
     for name, on in serving.items():
         if (scenario.catalog_draw is not None and scenario.catalog_draw == on.catalog_draw
                 and cell_likeness(on, scenario) == len(CELL_FIELDS)):

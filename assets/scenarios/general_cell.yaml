@@ -1,4 +1,4 @@
-# Training distribution of the general cell planner (`assets/checkpoints/general_cell`): the real cell of
+# Training distribution of a general planner for the real cell: the real cell of
 # real.yaml (its 24 x 24 in pallet and 20 in stack limit, buffer 1, rotation about z only, its placement
 # error and its arm's reach) with a new box catalog drawn at every episode (catalog_draw). The ranges are the
 # cell's, not any catalog's: sides from 4 in (the suction tool's smallest top) to 16 in (two thirds of the

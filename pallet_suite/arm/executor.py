@@ -140,8 +140,9 @@ class PlacementExecutor:
                     pass
         result.steps = self.steps - start
         peak = env.take_torque_peak()
-        joint = int(np.argmax(peak))
-        result.torque, result.torque_joint = float(peak[joint]), env.arm_joint_names[joint]
+        if peak.max() > 0:  # nothing is measured when the placement failed before the arm moved
+            joint = int(np.argmax(peak))
+            result.torque, result.torque_joint = float(peak[joint]), env.arm_joint_names[joint]
         return result
 
     def _carry(self, body: int, placed: PlacedBox, planned: np.ndarray) -> None:

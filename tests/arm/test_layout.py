@@ -54,12 +54,17 @@ def test_the_buffer_table_holds_the_largest_carton_and_leaves_the_pallet_free():
     assert not rectangles_overlap(env.pallet_origin[:2] + pallet_half, pallet_half, 0.0, centre, half, yaw)
 
 
-def test_boxes_too_large_for_the_cell_s_buffer_slot_are_refused():
-    """A 24 x 20 in carton fits the pallet, but its table would reach over it from the cell's one slot."""
+@pytest.mark.parametrize("size, refused", [((24, 12, 6), False), ((12, 24, 6), True), ((24, 20, 6), True)])
+def test_boxes_too_large_for_the_cell_s_buffer_slot_are_refused(size, refused):
+    """The cell's slot stands off the pallet's +y side: a carton long along x arrives on a table that stays
+    clear of the pallet, the same carton long along y (or a wide one) would need a table reaching over it."""
     data = load_scenario(preset="real").to_dict()
-    data.update(name="wide", boxes=[{"size": [24, 20, 6], "density": 200, "rigidity": 2, "count": 1}])
-    with pytest.raises(PalletError, match="reaches over the pallet"):
-        robosuite.make("Palletize", robots="UR5e", scenario=data)
+    data.update(name="long", boxes=[{"size": list(size), "density": 200, "rigidity": 2, "count": 1}])
+    if refused:
+        with pytest.raises(PalletError, match="reaches over the pallet"):
+            robosuite.make("Palletize", robots="UR5e", scenario=data)
+    else:
+        assert robosuite.make("Palletize", robots="UR5e", scenario=data).table_half_size[0] > 0.3
 
 
 @pytest.mark.parametrize("centre_b, half_b, yaw_b, overlap", [

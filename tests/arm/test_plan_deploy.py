@@ -78,10 +78,11 @@ def test_a_low_carton_at_the_pallet_edge_beside_the_infeed_lands_flat(tmp_path):
 
 
 def test_a_box_too_heavy_for_the_arm_s_motors_is_reported_beside_one_it_carries(tmp_path):
-    """A 17 kg carton at the pallet's far corner needs more than the UR5e's 150 N m at the shoulder just to be
-    held there; a 1.4 kg one about a third of it. robosuite carries both (the box's share is applied beside
-    the motors), so the report and a warning line say which one a real arm could not."""
-    heavy, light = Box((12, 12, 6), 1200, 3), Box((12, 12, 4), 150, 0.6)
+    """A 28 kg carton at the pallet's far corner needs far more than the UR5e's 150 N m at the shoulder just to
+    be held there (the real catalog's 17 kg one there: 1.04x); a 1.4 kg one about a third of it. robosuite
+    carries both (the box's share is applied beside the motors), so the report and a warning line say which
+    one a real arm could not."""
+    heavy, light = Box((12, 12, 8), 1500, 3), Box((12, 12, 4), 150, 0.6)
     plan = tmp_path / "heavy.json"
     plan.write_text(json.dumps({"preset": "real", "placements": [
         {"box": heavy.to_dict(), "cell": [12, 12], "orientation": 0},
@@ -90,7 +91,7 @@ def test_a_box_too_heavy_for_the_arm_s_motors_is_reported_beside_one_it_carries(
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout)
     heavy_arm, light_arm = (row["arm"] for row in report["placements"])
-    assert heavy_arm["peak_torque_ratio"] > 1.0 > 0.5 > light_arm["peak_torque_ratio"] > 0.1
+    assert heavy_arm["peak_torque_ratio"] > 1.2 and 0.5 > light_arm["peak_torque_ratio"] > 0.1
     assert heavy_arm["peak_torque_joint"] == "robot0_shoulder_lift_joint"
     summary = report["summary"]
     assert (summary["torque_over_limit"], summary["peak_torque_ratio"]) == (1, heavy_arm["peak_torque_ratio"])

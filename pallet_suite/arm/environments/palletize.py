@@ -34,6 +34,7 @@ import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 from robosuite.controllers import load_composite_controller_config
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.tasks import ManipulationTask
@@ -60,7 +61,8 @@ PARK_PITCH = 0.5
 CALM_SPEED = 0.02        # m/s: a released box slower than this has come to rest
 
 
-def rectangles_overlap(centre_a, half_a, yaw_a: float, centre_b, half_b, yaw_b: float) -> bool:
+def rectangles_overlap(centre_a: ArrayLike, half_a: ArrayLike, yaw_a: float, centre_b: ArrayLike, half_b: ArrayLike,
+                       yaw_b: float) -> bool:
     """Whether two rectangles in the plane (centre, half sizes along their own axes, yaw in rad) share area:
     no separating axis among the four edge normals (touching edges do not count)."""
     def axes(yaw: float) -> np.ndarray:
@@ -76,10 +78,10 @@ def rectangles_overlap(centre_a, half_a, yaw_a: float, centre_b, half_b, yaw_b: 
     return True
 
 
-def _joint_motors(model, dofs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(actuator index, torque limit in N m) of the motor driving each of the arm's `dofs`; PalletError for a
-    joint that no torque-limited joint motor drives (the torque checks would have no limit to judge by)."""
-    actuators, limits = [], []
+def _motor_limits(model: mujoco.MjModel, dofs: np.ndarray) -> np.ndarray:
+    """The torque limit (N m) of the motor driving each of the arm's `dofs`; PalletError for a joint that no
+    torque-limited joint motor drives (the torque report would have no limit to judge by)."""
+    limits = []
     for dof in dofs:
         joint = model.dof_jntid[dof]
         drives = np.flatnonzero((model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
@@ -87,9 +89,8 @@ def _joint_motors(model, dofs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if len(drives) != 1 or not model.actuator_ctrllimited[drives[0]]:
             raise PalletError(f"arm joint {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, joint)} has no single "
                               "torque-limited motor")
-        actuators.append(int(drives[0]))
         limits.append(abs(model.actuator_gear[drives[0], 0]) * np.abs(model.actuator_ctrlrange[drives[0]]).max())
-    return np.array(actuators), np.array(limits)
+    return np.array(limits)
 
 
 def _checked_order(order: list[int] | None, count: int) -> list[int] | None:
@@ -306,7 +307,7 @@ class Palletize(ManipulationEnv):
         self.eef_site_id = model.site(self._eef_site_name).id
         self.arm_dofs = np.array(self.robots[0]._ref_joint_vel_indexes)
         self.box_masses = np.array([model.body_subtreemass[i] for i in self.box_body_ids])
-        self.arm_actuators, self.arm_torque_limits = _joint_motors(model, self.arm_dofs)
+        self.arm_torque_limits = _motor_limits(model, self.arm_dofs)
         self.arm_joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, model.dof_jntid[d])
                                 for d in self.arm_dofs]
         self.torque_peak = np.zeros(len(self.arm_dofs))
@@ -499,10 +500,11 @@ class Palletize(ManipulationEnv):
 
     def take_torque_peak(self) -> np.ndarray:
         """Each arm joint's largest holding torque since the last call, as a share of its motor's limit; resets
-        the peak. The holding torque (`_compensate_payload`) is what the motors must give to carry the arm and
-        the held box along the path at its speed without accelerating: the least a real arm needs (its
-        accelerations ask for more). robosuite applies the held box's share beside the motors, so a simulated
-        arm carries a box whose holding torque is over 1 (past a motor's limit) where a real one could not."""
+        the peak. The holding torque (`_compensate_payload`) is what the motors must give to hold the arm and
+        the held box on the path at its speed: all a real arm needs where it stands still (at the pick, the
+        place, the waypoints, where the peak usually is); its accelerations add to it or take from it on the
+        way. robosuite applies the held box's share beside the motors, so a simulated arm carries a box whose
+        holding torque is over 1 (past a motor's limit) where a real one could not."""
         peak, self.torque_peak = self.torque_peak / self.arm_torque_limits, np.zeros(len(self.arm_dofs))
         return peak
 
