@@ -17,6 +17,7 @@ plans:
   real_three: "real: three cartons, two side by side and one stacked on the first; the pile holds"
 checkpoints:
   general: "the learned planner trained across random catalogs (the paper planner fine-tuned on the general scenario's draws); the default for a catalog no bundled planner was trained on; serves any boxes up to 25x25x20 cells, buffer 5, all orientations"
+  general_cell: "the learned planner trained across random catalogs on the real cell (the real planner fine-tuned on general_cell's draws); the default for a new catalog on that cell; serves any boxes up to 24x24x20 cells, buffer 1, about z only"
   paper: "the learned planner for the paper scenario (per-cell policy, online learned mask, greedy warm start); serves any boxes up to 25x25x20 cells, buffer 5, all orientations"
   real: "the learned planner for the real scenario (per-cell policy, online learned mask, greedy warm start); serves any boxes up to 24x24x20 cells, buffer 1, about z only"
 calibrations:

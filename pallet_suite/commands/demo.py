@@ -1,6 +1,6 @@
 """`pallet demo`: the main job. The bundled learned planner stacks a few episodes, next to greedy on the same seeds.
 
-Loads the bundled planner trained on the scenario's catalog, else the general one (or `--checkpoint DIR`),
+Loads the bundled planner trained on the scenario's catalog, else a general one (or `--checkpoint DIR`),
 and plays seeded episodes in the teleport env with the planner's own learned mask; every placement is
 judged by the MuJoCo stability oracle. The physics-aware greedy planner plays the same seeds, so the gap (or the lead) is plain.
 Prints the Table II metrics of both and writes a picture of the learned planner's best final pallet,
@@ -26,7 +26,7 @@ TABLE = ("space_utilization", "success_rate", "infeasible_rate", "unstable_rate"
 @verify_option(default=0)
 @click.option("--checkpoint", type=Bundled("checkpoints"), default=None,
               help="Planner folder or a bundled planner's name (default: the bundled one trained on the scenario's "
-                   "catalog, else general).")
+                   "catalog, else the general one trained on the nearest cell).")
 @click.option("--episodes", default=3, show_default=True, type=click.IntRange(1))
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(0), help="Episode i uses seed + i.")
 @click.option("--out", default="demo_pallet.png", show_default=True, type=click.Path(dir_okay=False),

@@ -93,11 +93,13 @@ def planner_options(func: Callable) -> Callable:
     """Adds --planner NAME and --checkpoint NAME|DIR (exclusive); see `resolve_planner`."""
     func = click.option("--checkpoint", type=Bundled("checkpoints", (AUTO,)), default=None,
                         help="Trained planner: a checkpoint folder, a bundled one by name (`pallet assets`), or auto: "
-                             "the bundled one trained on the scenario's catalog, else general. A per-cell planner "
-                             "takes any boxes on any grid, buffer and orientations within those it was trained on: "
-                             "general up to 25x25x20 cells, buffer 5, all orientations (any catalog); paper up to "
-                             "25x25x20 cells, buffer 5, all orientations; real up to 24x24x20 cells, buffer 1, about "
-                             "z only.")(func)
+                             "the bundled one trained on the scenario's catalog, else the general one trained on "
+                             "the cell nearest the scenario's. A per-cell planner takes any boxes on any grid, buffer "
+                             "and orientations within those it was trained on: general up to 25x25x20 cells, buffer "
+                             "5, all orientations (any catalog); general_cell up to 24x24x20 cells, buffer 1, about "
+                             "z only (any catalog; trained on the real cell with its arm); paper up to 25x25x20 "
+                             "cells, buffer 5, all orientations; real up to 24x24x20 cells, buffer 1, about z "
+                             "only.")(func)
     return click.option("--planner", "planner_name", default=None,
                         help="Planner without learning: random, dbl, heightmap-min, greedy, ...")(func)
 

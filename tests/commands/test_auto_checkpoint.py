@@ -14,7 +14,8 @@ from pallet_suite.train.planner import bundled_planner_for
 
 
 @pytest.mark.parametrize("preset, expected", [("paper", "paper"), ("real", "real"), ("holdout_flat", "general"),
-                                              ("holdout_cartons", "general"), ("general", "general")])
+                                              ("holdout_cartons", "general_cell"), ("general", "general"),
+                                              ("general_cell", "general_cell")])
 def test_the_dedicated_planner_where_one_was_trained_on_the_catalog_else_general(preset, expected):
     assert bundled_planner_for(load_scenario(preset))[0] == expected
 
