@@ -61,17 +61,22 @@ def test_an_arrival_order_that_is_not_a_permutation_is_refused():
         robosuite.make("Palletize", robots="UR5e", preset="real", arrival_order=[0, 0, 1])
 
 
+def _deploy_plan(folder, preset: str, placements: list[tuple[Box, list[int]]]) -> tuple[dict, str]:
+    """(report, stderr) of `pallet deploy --target robosuite --plan` on a plan of `placements` (box, cell; no turn)
+    on `preset`, written to `folder`; the command must exit 0."""
+    plan = folder / "plan.json"
+    plan.write_text(json.dumps({"preset": preset, "placements": [
+        {"box": box.to_dict(), "cell": cell, "orientation": 0} for box, cell in placements]}))
+    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", str(plan), "--json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout), result.stderr
+
+
 def test_a_low_carton_at_the_pallet_edge_beside_the_infeed_lands_flat(tmp_path):
     """With a 16-in carton in the plan, the infeed table was once sized for any yaw and reached over the
     pallet's far edge 10 cm above its top: a 5-in carton put down at (0, 12) came to rest on it, tilted."""
     wide, low = Box((16, 12, 6), 500, 3), Box((12, 12, 5), 180, 0.5)
-    plan = tmp_path / "edge.json"
-    plan.write_text(json.dumps({"preset": "holdout_cartons", "placements": [
-        {"box": wide.to_dict(), "cell": [8, 0], "orientation": 0},
-        {"box": low.to_dict(), "cell": [0, 12], "orientation": 0}]}))
-    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", str(plan), "--json"])
-    assert result.exit_code == 0, result.output
-    rows = json.loads(result.stdout)["placements"]
+    rows = _deploy_plan(tmp_path, "holdout_cartons", [(wide, [8, 0]), (low, [0, 12])])[0]["placements"]
     assert [r["cell"] for r in rows] == [[8, 0], [0, 12]]
     assert all(r["arm"]["ok"] and r["arm_verdict"]["stable"] for r in rows)
     assert rows[1]["arm_verdict"]["tilt_deg"] < 1.0 and abs(rows[1]["pose_error"]["z"]) < 0.1
@@ -83,19 +88,13 @@ def test_a_box_too_heavy_for_the_arm_s_motors_is_reported_beside_one_it_carries(
     carries both (the box's share is applied beside the motors), so the report and a warning line say which
     one a real arm could not."""
     heavy, light = Box((12, 12, 8), 1500, 3), Box((12, 12, 4), 150, 0.6)
-    plan = tmp_path / "heavy.json"
-    plan.write_text(json.dumps({"preset": "real", "placements": [
-        {"box": heavy.to_dict(), "cell": [12, 12], "orientation": 0},
-        {"box": light.to_dict(), "cell": [0, 0], "orientation": 0}]}))
-    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", "--plan", str(plan), "--json"])
-    assert result.exit_code == 0, result.output
-    report = json.loads(result.stdout)
+    report, stderr = _deploy_plan(tmp_path, "real", [(heavy, [12, 12]), (light, [0, 0])])
     heavy_arm, light_arm = (row["arm"] for row in report["placements"])
     assert heavy_arm["peak_torque_ratio"] > 1.2 and 0.5 > light_arm["peak_torque_ratio"] > 0.1
     assert heavy_arm["peak_torque_joint"] == "robot0_shoulder_lift_joint"
     summary = report["summary"]
     assert (summary["torque_over_limit"], summary["peak_torque_ratio"]) == (1, heavy_arm["peak_torque_ratio"])
-    assert "warning: 1 of 2 placements needed more torque than the UR5e's motors give" in result.stderr
+    assert "warning: 1 of 2 placements needed more torque than the UR5e's motors give" in stderr
 
 
 def test_torque_summary_counts_placements_over_the_limit_and_names_the_worst():
