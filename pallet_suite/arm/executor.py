@@ -69,7 +69,7 @@ class Execution:
     body: int | None = None
     placed: PlacedBox | None = None
     planned: np.ndarray = field(default_factory=lambda: np.zeros(8))   # pallet-frame pose, as the oracle's
-    torque: float = 0.0             # the largest joint torque demand over the placement, as a share of its limit
+    torque: float = 0.0             # the largest holding torque over the placement, as a share of its motor's limit
     torque_joint: str | None = None  # the joint that made it
 
     def as_dict(self) -> dict:
