@@ -2,8 +2,8 @@
 
 Without verification the planner plays the policy's most likely allowed action: the learned
 planner as trained, no simulation at run time. With `verify=K` the K most likely allowed actions
-are physics-checked in order (`pallet_suite.planners.verify`, as greedy checks its candidates) and
-the first that holds is played; this spends K x `samples` simulations per decision at most, so it
+are physics-checked in order (`pallet_suite.planners.verify`, as greedy checks its candidates: with
+the transport test too when the scenario names one) and the first that holds is played; this spends K x `samples` simulations per decision at most, so it
 is reported apart from the pure learned planner. When the mask allows no cell at all (on `paper`,
 judged by physics alone, that ended 2 of the 5 episodes verification otherwise loses), it also
 rescues the decision: the policy's K most likely placements among the cells where the box merely fits are
@@ -19,10 +19,9 @@ import torch
 
 from pallet_suite.errors import PalletError
 from pallet_suite.masks.base import MaskProvider
-from pallet_suite.physics.oracle import StabilityOracle
 from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.planners.options import give_up, reachable_first
-from pallet_suite.planners.verify import first_holding, verify_candidates
+from pallet_suite.planners.verify import decision_oracle, first_holding, verify_candidates
 from pallet_suite.scenario import Scenario
 from pallet_suite.train.cell_obs import CellObserver
 from pallet_suite.train.cell_policy import CellPolicy
@@ -46,7 +45,7 @@ class CellPolicyPlanner(Planner):
         self.verify, self.samples = verify, samples
         self.observer = CellObserver(scenario, mask, trained)
         self.fits = CellObserver(scenario, None, trained)  # every cell where the box fits: the rescue's candidates
-        self.oracle = StabilityOracle(scenario)
+        self.oracle = decision_oracle(scenario)
         if verify:
             self.name = f"learned+verify{verify}"
         self.reset(seed)

@@ -29,13 +29,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from pallet_suite.masks.geometric import HeuristicMask
-from pallet_suite.physics.oracle import StabilityOracle
-from pallet_suite.physics.transport import TransportOracle
 from pallet_suite.planners.base import Placement, Planner, PlanningState
 from pallet_suite.planners.features import BoxScales, StepContext, cell_terms
 from pallet_suite.planners.options import (Option, enumerate_options, filled_slots, give_up, ranked_cells,
                                            reachable_first)
-from pallet_suite.planners.verify import verify_candidates
+from pallet_suite.planners.verify import decision_oracle, verify_candidates
 from pallet_suite.scenario import Scenario
 
 
@@ -62,7 +60,7 @@ class GreedyPlanner(Planner):
                  verify: int = 6, samples: int = 2) -> None:
         self.scenario, self.weights, self.verify, self.samples = scenario, weights, verify, samples
         self.mask = HeuristicMask()
-        self.oracle = StabilityOracle(scenario) if scenario.transport_k is None else TransportOracle(scenario)
+        self.oracle = decision_oracle(scenario)
         self.scales = BoxScales.of(scenario.box_types)
         self.reset(seed)
 

@@ -4,7 +4,9 @@ Shared by the greedy planner and the learned planner's `--verify K`, so both spe
 same way: each candidate, best first, is dropped `samples` times with the scenario's labelling
 noise (the planner's own seeded draws); the first that stays well inside the thresholds (half of
 each) in every sample wins; failing that the first that is stable in every sample; failing that
-the best-ranked one (`verify_candidates`) or none (`first_holding`).
+the best-ranked one (`verify_candidates`) or none (`first_holding`). Both judge with the same oracle
+(`decision_oracle`): with a scenario that names a transport test, a candidate holds only if the pile with
+it also passes that test.
 """
 from __future__ import annotations
 
@@ -13,7 +15,16 @@ from typing import Sequence
 import numpy as np
 
 from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.physics.transport import TransportOracle
 from pallet_suite.planners.base import Placement, PlanningState
+from pallet_suite.scenario import Scenario
+
+
+def decision_oracle(scenario: Scenario) -> StabilityOracle:
+    """The oracle a planner checks its candidates with: gravity alone, or, when the scenario names a
+    transport test (`transport: {k: ...}`), gravity and that test at k (`TransportOracle`), so a planner
+    never plays a placement the episode would then judge transport-unsafe."""
+    return StabilityOracle(scenario) if scenario.transport_k is None else TransportOracle(scenario)
 
 
 def verify_candidates(oracle: StabilityOracle, state: PlanningState, ranked: Sequence[Placement], samples: int,
