@@ -1,0 +1,114 @@
+"""The stand rule (`pallet_suite.physics.statics`): a box on supports that cannot move, its centre well
+inside their contact patches, stands; physics (the oracle's load rule, every box it frees simulated)
+agrees on every draw it decides, and it leaves to physics the boxes that could crush, tip or rest on a
+pile that is not at rest."""
+import numpy as np
+import pytest
+
+from pallet_suite.boxes import Box
+from pallet_suite.labelling.labeller import cell_rng, shortcuts
+from pallet_suite.labelling.states import mid_episode_queries
+from pallet_suite.pallet import PalletState
+from pallet_suite.physics.oracle import StabilityOracle, top_loads
+from pallet_suite.physics.scene import GRAVITY, SIDE_CLEARANCE_M, box_physics
+from pallet_suite.physics.statics import STAND_MARGIN_CELLS, immobile_boxes, stands, support_depth
+from pallet_suite.physics.world import release_pose
+from pallet_suite.scenario import load_scenario
+from tests.conftest import HARD6, SOFT4
+
+HARD4 = Box((6, 6, 4), 5000, 3)
+INCH = 0.0254
+
+
+def pile(scenario, *placements):
+    """A state built by the oracle (settled poses), from (box, x, y) placements that must hold."""
+    state, oracle = PalletState(scenario), StabilityOracle(scenario)
+    for box, x, y in placements:
+        assert oracle.place(state, state.candidate(box, 0, x, y)).stable
+    return state
+
+
+def immobile(state, box, orientation=0):
+    return immobile_boxes(state, box_physics(state.scenario, box, orientation).mass * GRAVITY, top_loads(state))
+
+
+def test_a_box_centred_on_a_hard_one_stands_and_physics_agrees(quick):
+    state = pile(quick, (HARD4, 0, 0))
+    placed = state.candidate(HARD4, 0, 0, 0)
+    release = release_pose(state, placed)
+    # Centred on an equal box: the hull is the collision footprint, its edges half a box minus the clearance away.
+    assert support_depth(state, placed, release) == pytest.approx(3 * INCH - SIDE_CLEARANCE_M / 2, abs=1e-3)
+    assert immobile(state, HARD4).all() and stands(state, placed, release, immobile(state, HARD4))
+    assert StabilityOracle(quick).judge(state, placed).stable
+
+
+def test_a_box_over_the_edge_is_left_to_physics(quick):
+    # Shifted three cells, the box's centre sits on the edge of the hard box below: statics cannot say.
+    state = pile(quick, (HARD4, 0, 0))
+    placed = state.candidate(HARD4, 0, 3, 0)
+    release = release_pose(state, placed)
+    assert abs(support_depth(state, placed, release)) < STAND_MARGIN_CELLS * INCH
+    assert not stands(state, placed, release, immobile(state, HARD4))
+
+
+def test_a_lid_that_may_give_way_leaves_the_box_to_physics(quick):
+    # A hard box weighs more than half the soft box's crush capacity: the lid may move, so no shortcut,
+    # although the centre is well inside; physics says it crushes the soft box.
+    state = pile(quick, (SOFT4, 0, 0))
+    assert 2 * box_physics(quick, HARD4, 0).mass * GRAVITY > box_physics(quick, SOFT4, 0).crush_capacity_n
+    placed = state.candidate(HARD4, 0, 0, 0)
+    release = release_pose(state, placed)
+    assert support_depth(state, placed, release) > STAND_MARGIN_CELLS * INCH
+    assert not immobile(state, HARD4).any() and not stands(state, placed, release, immobile(state, HARD4))
+    assert not StabilityOracle(quick).judge(state, placed).stable
+
+
+def test_a_lid_that_gives_way_below_makes_the_column_above_mobile(quick):
+    # Two soft boxes: a 25 N box leaves the top lid holding (0 + 2 x 25 N < 58 N) but not the bottom one,
+    # which carries the top box too (12 + 2 x 25 N > 58 N), so neither is a support that cannot move.
+    state = pile(quick, (SOFT4, 0, 0), (SOFT4, 0, 0))
+    medium = Box((6, 6, 4), 1100, 3)
+    assert immobile(state, SOFT4).tolist() == [True, True]
+    assert immobile(state, medium).tolist() == [False, False]
+
+
+def test_a_pile_not_at_rest_has_no_immobile_box(quick):
+    state = pile(quick, (HARD4, 0, 0))
+    loads = np.full(1, np.nan)
+    assert not immobile_boxes(state, 1.0, loads).any()
+
+
+def test_a_tilted_supporter_leaves_the_box_to_physics(quick):
+    state = pile(quick, (HARD4, 0, 0))
+    angle = np.radians(2.0)
+    state.poses[0, 3:7] = [np.cos(angle / 2), np.sin(angle / 2), 0.0, 0.0]
+    placed = state.candidate(HARD4, 0, 0, 0)
+    assert support_depth(state, placed, release_pose(state, placed)) is None
+
+
+@pytest.mark.parametrize("preset,seed,maps", [("paper", 27, 2), ("holdout_soft_heavy", 29, 2), ("real", 21, 2)])
+def test_physics_says_stable_on_every_draw_the_rule_decides_on_random_play(preset, seed, maps):
+    scenario = load_scenario(preset=preset)
+    oracle, decided, left = StabilityOracle(scenario), 0, 0
+    for q in mid_episode_queries(scenario, maps, seed=seed):
+        still = immobile(q.state, q.box, q.orientation)
+        for x, y in np.argwhere(shortcuts(q.state, q.box, q.orientation).to_simulate):
+            placed = q.state.candidate(q.box, q.orientation, int(x), int(y))
+            release = release_pose(q.state, placed, cell_rng(q.seed, int(x), int(y)))
+            if stands(q.state, placed, release, still):
+                assert oracle.scene(q.state, placed).run(release).stable, (q.seed, x, y)
+                decided += 1
+            else:
+                left += 1
+    assert decided >= 40 and left > 0  # the rule was exercised, and it did not decide everything
+
+
+def test_a_turned_neighbour_reaching_over_the_footprint_leaves_the_box_to_physics(quick):
+    # A tall hard box beside the support, turned 10 degrees at its settled pose, reaches past its grid cells
+    # into the new box's footprint: the contact solver would push the box, so statics must not decide.
+    state = pile(quick, (HARD4, 0, 0), (HARD6, 6, 0))
+    placed = state.candidate(HARD4, 0, 0, 0)
+    assert support_depth(state, placed, release_pose(state, placed)) is not None
+    yaw = np.radians(10.0)
+    state.poses[1, 3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    assert support_depth(state, placed, release_pose(state, placed)) is None
