@@ -6,7 +6,10 @@ off the pallet or over the height limit -> infeasible; resting on the pallet flo
 together are below the box's weight, with no wall beside it -> unstable (the statics shortcut,
 `pallet_suite.physics.reach.crushed_cells`; `LabelConfig(crush_statics=False)` simulates those
 cells); otherwise the stability oracle drops the box with the scenario's placement noise, `draws`
-times, and the rule (all | majority) decides.
+times, and the rule (all | majority) decides. A draw whose box rests on supports that cannot move, its
+centre of mass well inside their contact patches at the noisy release pose, is stable without
+simulation (the stand shortcut, `pallet_suite.physics.statics.stands`; `LabelConfig(stand_statics=False)`
+simulates it): a cell is simulated only if one of its draws needs physics.
 
 Noise for cell (x, y) comes from a generator seeded by (seed, x, y), so a map does not depend on
 the order in which cells are visited, on batching or on the worker that labels it. The fast path
@@ -39,6 +42,7 @@ stability alone; without a transport key the labels are those of stability alone
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -47,8 +51,10 @@ from pallet_suite.boxes import Box
 from pallet_suite.errors import PalletError
 from pallet_suite.motion.reach import ArmReach
 from pallet_suite.pallet import PalletState, PlacedBox
-from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle
+from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle, Verdict, top_loads
 from pallet_suite.physics.reach import carrying, crushed_cells
+from pallet_suite.physics.scene import GRAVITY, box_physics
+from pallet_suite.physics.statics import immobile_boxes, stands
 from pallet_suite.physics.transport import pallet_verdict
 from pallet_suite.physics.world import release_pose
 
@@ -60,14 +66,16 @@ RULES = ("all", "majority")
 class LabelConfig:
     """How each simulated cell is decided: `draws` noisy drops, combined by `rule`; with `arm_reach` (and a
     scenario that names an arm) a stable cell the arm cannot reach is infeasible; with `crush_statics` a
-    cell whose supporters' lids cannot carry the box is unstable without simulation; with `transport`
-    (and a scenario that names a transport k) a stable cell whose column fails the transport test at k
-    is infeasible."""
+    cell whose supporters' lids cannot carry the box is unstable without simulation; with `stand_statics`
+    a draw whose box rests, centre well inside, on supports that cannot move is stable without
+    simulation; with `transport` (and a scenario that names a transport k) a stable cell whose column
+    fails the transport test at k is infeasible."""
 
     draws: int = 1
     rule: str = "all"
     arm_reach: bool = True
     crush_statics: bool = True
+    stand_statics: bool = True
     transport: bool = True
 
     def __post_init__(self) -> None:
@@ -75,7 +83,7 @@ class LabelConfig:
             raise PalletError(f"draws must be a positive integer, got {self.draws!r}")
         if self.rule not in RULES:
             raise PalletError(f"rule must be one of {', '.join(RULES)}, got {self.rule!r}")
-        for name in ("arm_reach", "crush_statics", "transport"):
+        for name in ("arm_reach", "crush_statics", "stand_statics", "transport"):
             if not isinstance(getattr(self, name), bool):
                 raise PalletError(f"{name} must be true or false, got {getattr(self, name)!r}")
 
@@ -109,7 +117,7 @@ class Shortcuts:
 
 @dataclass(frozen=True)
 class LabelMap:
-    """A labelled map: feasible cells, which cells were simulated, how many simulations ran, which
+    """A labelled map: feasible cells, which cells were simulated (at least one draw), how many simulations ran, which
     cells the map decides (all of them, unless `label` was asked for some cells only), which stable
     cells the scenario's arm could not reach (none without an arm) and which stable, reachable cells
     failed the scenario's transport test (none without one)."""
@@ -184,26 +192,44 @@ class Labeller:
         cuts = shortcuts(state, box, orientation, self.config.crush_statics)
         todo = cuts.to_simulate if cells is None else cuts.to_simulate & cells
         feasible = cuts.floor.copy()
+        simulated = np.zeros_like(todo)
+        immobile = self._immobile(state, box, orientation) if todo.any() else None
         scenes: dict[tuple, CheckScene] = {}
         sims = 0
         for x, y in np.argwhere(todo):
             placed = state.candidate(box, orientation, int(x), int(y))
-            judge = self._scene_judge(state, placed, scenes)
+            judge = None
             rng = cell_rng(seed, int(x), int(y))
             stable = unstable = 0
             verdict = None
             while verdict is None:
-                if judge(rng).stable:
+                release = release_pose(state, placed, rng)
+                if immobile is not None and stands(state, placed, release, immobile):
                     stable += 1
                 else:
-                    unstable += 1
-                sims += 1
+                    judge = judge or self._scene_judge(state, placed, scenes)
+                    if judge(release).stable:
+                        stable += 1
+                    else:
+                        unstable += 1
+                    sims += 1
+                    simulated[x, y] = True
                 verdict = self.config.decided(stable, unstable)
             feasible[x, y] = verdict
         labelled = ~cuts.to_simulate | todo
         unreachable = self._unreachable(state, box, orientation, feasible & labelled)
         unsafe, tests = self._unsafe(state, box, orientation, feasible & labelled & ~unreachable)
-        return LabelMap(feasible & ~unreachable & ~unsafe, todo, sims, labelled, unreachable, unsafe, tests)
+        return LabelMap(feasible & ~unreachable & ~unsafe, simulated, sims, labelled, unreachable, unsafe, tests)
+
+    def _immobile(self, state: PalletState, box: Box, orientation: int) -> np.ndarray | None:
+        """The boxes of `state` that cannot move under `box` (`statics.immobile_boxes`), for the stand shortcut;
+        None without it. The dead loads are the oracle's (measured once per pile) or, for a rule that needs
+        none, measured here."""
+        if not self.config.stand_statics:
+            return None
+        loads = self.oracle.top_load(state)
+        weight = box_physics(state.scenario, box, orientation).mass * GRAVITY
+        return immobile_boxes(state, weight, top_loads(state) if loads is None else loads)
 
     def _unreachable(self, state: PalletState, box: Box, orientation: int, stable: np.ndarray) -> np.ndarray:
         """The `stable` cells the arm cannot carry `box` to (picked from buffer slot 0); none without an arm."""
@@ -229,13 +255,13 @@ class Labeller:
             unsafe[x, y] = not passed[key]
         return unsafe, len(passed)
 
-    def _scene_judge(self, state: PalletState, placed, scenes: dict):
-        """A function rng -> Verdict for one cell: a shared compiled scene (fast) or the oracle (plain)."""
+    def _scene_judge(self, state: PalletState, placed: PlacedBox, scenes: dict) -> Callable[[np.ndarray], Verdict]:
+        """A function release pose -> Verdict for one cell: a shared compiled scene (fast) or the oracle's (plain)."""
         if not self.fast:
-            return lambda rng: self.oracle.judge(state, placed, rng)
+            return lambda release: self.oracle.scene(state, placed).run(release)
         free, fixed, carried = self.oracle.parts(state, placed)
         key = (tuple(free), tuple(fixed), tuple(carried), tuple(state.supporters(placed)))
         scene = scenes.get(key)
         if scene is None:
             scene = scenes[key] = CheckScene(state, placed, free, fixed, self.oracle.settle, carried)
-        return lambda rng: scene.run(release_pose(state, placed, rng))
+        return scene.run

@@ -42,7 +42,9 @@ def test_low_support_cells_are_unstable_without_simulation(quick, labeller):
     assert cuts.low_support[5, 0] and not cuts.floor[5, 0]
     result = labeller.label(state, SOFT6, 0)
     assert not result.feasible[5, 0] and not result.simulated[5, 0]
-    assert result.sims == int(cuts.to_simulate.sum())
+    # Without the stand shortcut every cell the paper's shortcuts leave is simulated once.
+    every = Labeller.for_scenario(quick, LabelConfig(stand_statics=False)).label(state, SOFT6, 0)
+    assert every.sims == int(cuts.to_simulate.sum()) and (every.simulated == cuts.to_simulate).all()
 
 
 def test_over_height_cells_are_infeasible(quick, labeller):
@@ -58,15 +60,16 @@ def test_physics_separates_hard_on_soft_from_soft_on_hard(quick, labeller):
     assert labeller.label(hard_base, SOFT4, 0).feasible[0, 0]
 
 
-def test_fast_path_equals_plain_oracle_path(quick, quick_queries):
-    fast, plain = Labeller.for_scenario(quick), Labeller.for_scenario(quick, fast=False)
+@pytest.mark.parametrize("config", [LabelConfig(), LabelConfig(stand_statics=False)])
+def test_fast_path_equals_plain_oracle_path(quick, quick_queries, config):
+    fast, plain = Labeller.for_scenario(quick, config), Labeller.for_scenario(quick, config, fast=False)
     simulated = 0
     for q in quick_queries:
         a = fast.label(q.state, q.box, q.orientation, q.seed)
         b = plain.label(q.state, q.box, q.orientation, q.seed)
-        assert (a.feasible == b.feasible).all() and a.sims == b.sims
+        assert (a.feasible == b.feasible).all() and a.sims == b.sims and (a.simulated == b.simulated).all()
         simulated += a.sims
-    assert simulated > 20  # the comparison exercised the physics, not only the shortcuts
+    assert simulated > 15  # the comparison exercised the physics, not only the shortcuts
 
 
 def test_labels_are_reproducible_and_independent_of_cell_order(quick, quick_queries, labeller):

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from pallet_suite.labelling.labeller import Labeller
+from pallet_suite.labelling.labeller import LabelConfig, Labeller
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import CheckScene, StabilityOracle, affected_sets, carried_wrenches, top_loads
 from pallet_suite.physics.piles import staggered_pile
@@ -86,10 +86,12 @@ def test_a_scene_without_carried_boxes_reruns_bit_identically(paper, pile40):
 def test_fast_checks_label_a_staggered_pile_as_the_reference(paper, pile40):
     cells = np.zeros(pile40.shape[:2], dtype=bool)
     cells[8:14, 8:14] = cells[17:20, 17:20] = True  # inside the pile, and over its most loaded corner
-    fast = Labeller.for_scenario(paper).label(pile40, SOFT4, 0, cells=cells)
-    reference = Labeller(StabilityOracle(paper, reach="load", static_loads=False)).label(pile40, SOFT4, 0, cells=cells)
-    hard = Labeller.for_scenario(paper).label(pile40, HARD6, 0, cells=cells)
-    hard_reference = Labeller(StabilityOracle(paper, reach="load", static_loads=False)).label(
+    simulated = LabelConfig(stand_statics=False)  # the reach rules judge every cell, none stands by statics
+    fast = Labeller.for_scenario(paper, simulated).label(pile40, SOFT4, 0, cells=cells)
+    reference = Labeller(StabilityOracle(paper, reach="load", static_loads=False), simulated).label(
+        pile40, SOFT4, 0, cells=cells)
+    hard = Labeller.for_scenario(paper, simulated).label(pile40, HARD6, 0, cells=cells)
+    hard_reference = Labeller(StabilityOracle(paper, reach="load", static_loads=False), simulated).label(
         pile40, HARD6, 0, cells=cells)
     assert fast.sims == reference.sims > 30
     assert (fast.feasible == reference.feasible).all()
