@@ -22,13 +22,24 @@ for those updates and changes nothing but rounding. A 3 ms step (a third fewer s
 kept the case table's k-values along x, but the 24-in column of light boxes then failed 0.10 g in +x
 and +y (a layer shift of 2.0 %) and 0.25 g in +y, which it passes at 2 ms.
 
-The criteria, on the pile's own measures (scenario units; boxes' x-y displacement relative to the
-platform, measured from the pile at rest before the pulse):
-- elastic deformation: the largest displacement of any box during the test, over the pile's height;
-- permanent deformation: the largest displacement once the pile has come to rest, over its height;
-- layer shift: the largest permanent slide of a box on what it rests on (its displacement less the
-  mean displacement of its supporters; a floor box against the platform), along the test direction,
-  over the pile footprint's length in that direction.
+The rest before the pulses starts under a pyramidal friction cone (`PRE_SETTLE_CONE`) and ends under
+the scene's elliptic one: freed together, the boxes of a pile the oracle built settle by about 0.1 in,
+which under the elliptic cone took 135 steps of a 40-box pile (a third of its test). MuJoCo's
+four-edge pyramid lies inside the elliptic cone (it reaches mu along the contact frame's tangents, which
+for the horizontal faces of a pile are the world's x and y, and mu/sqrt(2) between them), so the
+contact forces that hold a pile at rest under the pyramid would hold it under the cone too, and a
+pyramid step costs a quarter as much. The pile then settles again under the elliptic cone until it is
+calm, so the pulses start from a rest of the test's own physics; a pile that does not stand after both
+is rested again under the elliptic cone alone, so that verdict is the elliptic cone's. The pulses
+themselves keep the elliptic cone: run under the pyramid, 11 of 37 seeded random piles (random stable
+play, seeds 0-11, 10-40 boxes) failed 0.5 g that pass under the cone, and 22 k-values moved by 0.05 (20
+of them down), since a box that turns or drifts off the axis sees less friction. The two-cone rest is
+not the elliptic one (the pyramid's contacts are regularised differently): it differs by 0.5-1.2 mm on
+the bench's 20- and 40-box piles, and of the same seeded piles 2 of 38 verdicts at 0.5 g changed (one
+each way) and 5 k-values moved by 0.05 (3 up, 2 down). That is the piles' own sensitivity at k = mu: moved
+by up to 0.5 mm before an elliptic rest, the 20-box pile that the elliptic rest fails in +y passed 5 times
+of 5 (as it does after the two-cone rest). `tests/physics/test_transport_rest.py` checks the rest and
+the k-values of two piles.
 """
 from __future__ import annotations
 
@@ -54,6 +65,7 @@ RISE_S, DWELL_S, RELEASE_S = 0.05, 0.3, 0.1
 # (20 ms) instead of a fixed 0.1 s: a fifth of a passing pulse's steps.
 REST_MIN_S, REST_MAX_S = 0.0, 0.5
 PRE_SETTLE_MAX_S = 0.5                     # before it: the pile, every box free, settled to rest
+PRE_SETTLE_CONE = mujoco.mjtCone.mjCONE_PYRAMIDAL  # the cone the rest starts under (module docstring)
 CHECK_EVERY = 5                            # steps between measurements (10 ms)
 ELASTIC_LIMIT, PERMANENT_LIMIT, LAYER_SHIFT_LIMIT = 0.10, 0.05, 0.02
 K_MAX, K_STEP = TRANSPORT_K.high, 0.05     # the k-value's range and resolution, in g
@@ -208,14 +220,31 @@ class TransportTest:
                 calm = calm + 1 if self.scene.calm() else 0
 
     def _rest_pile(self) -> np.ndarray:
-        """The pile's poses at rest with every box free; PalletError if it does not stand that way."""
-        self._start(self.state.poses)
-        self._settle(self.scene.settle.min_time, PRE_SETTLE_MAX_S)
-        *_, reason = self._measure(self.state.poses)(self.scene.data)
+        """The pile's poses at rest with every box free; PalletError if it does not stand that way.
+
+        The rest starts under PRE_SETTLE_CONE and ends under the scene's cone (module docstring); a pile that
+        does not stand after that is rested again under the scene's cone alone, which gives the verdict."""
+        cone = self.scene.model.opt.cone
+        for cones in ((PRE_SETTLE_CONE, cone), (cone,)):
+            reason = self._rest_under(cones)
+            if reason is None:
+                break
         if reason is not None:
             raise PalletError(f"the pile does not stand with every box simulated ({reason} over its limit): "
                               f"there is nothing to test")
         return self._poses()
+
+    def _rest_under(self, cones: tuple[int, ...]) -> str | None:
+        """Reset to the pile as the oracle left it and settle it to calm under each friction cone in turn
+        (the first settle at least the oracle's minimum time), ending under the last; the reason the pile
+        then fails the oracle's drift, tilt and sink limits against its oracle poses, None if it stands."""
+        model = self.scene.model
+        self._start(self.state.poses)
+        for index, cone in enumerate(cones):
+            model.opt.cone = cone
+            self._settle(self.scene.settle.min_time if index == 0 else 0.0, PRE_SETTLE_MAX_S)
+        *_, reason = self._measure(self.state.poses)(self.scene.data)
+        return reason
 
     def pulse(self, k: float, direction: str, early_exit: bool = False) -> DirectionResult:
         """One pulse of `k`*g in `direction` ("+x", "-x", "+y", "-y"); with `early_exit`, stop once the elastic
