@@ -8,7 +8,7 @@ together are below the box's weight, with no wall beside it -> unstable (the sta
 cells); otherwise the stability oracle drops the box with the scenario's placement noise, `draws`
 times, and the rule (all | majority) decides. A draw whose box rests on supports that cannot move, its
 centre of mass well inside their contact patches at the noisy release pose, is stable without
-simulation (the stand shortcut, `pallet_suite.physics.statics.stands`; `LabelConfig(stand_statics=False)`
+simulation (the stand shortcut, `pallet_suite.physics.statics.StandRule`; `LabelConfig(stand_statics=False)`
 simulates it): a cell is simulated only if one of its draws needs physics.
 
 Noise for cell (x, y) comes from a generator seeded by (seed, x, y), so a map does not depend on
@@ -53,8 +53,7 @@ from pallet_suite.motion.reach import ArmReach
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.oracle import CheckScene, SettleConfig, StabilityOracle, Verdict, top_loads
 from pallet_suite.physics.reach import carrying, crushed_cells
-from pallet_suite.physics.scene import GRAVITY, box_physics
-from pallet_suite.physics.statics import immobile_boxes, stands
+from pallet_suite.physics.statics import StandRule
 from pallet_suite.physics.transport import pallet_verdict
 from pallet_suite.physics.world import release_pose
 
@@ -193,7 +192,7 @@ class Labeller:
         todo = cuts.to_simulate if cells is None else cuts.to_simulate & cells
         feasible = cuts.floor.copy()
         simulated = np.zeros_like(todo)
-        immobile = self._immobile(state, box, orientation) if todo.any() else None
+        rule = self._stand_rule(state, box, orientation) if todo.any() else None
         scenes: dict[tuple, CheckScene] = {}
         sims = 0
         for x, y in np.argwhere(todo):
@@ -204,7 +203,7 @@ class Labeller:
             verdict = None
             while verdict is None:
                 release = release_pose(state, placed, rng)
-                if immobile is not None and stands(state, placed, release, immobile):
+                if rule is not None and rule.stands(placed, release):
                     stable += 1
                 else:
                     judge = judge or self._scene_judge(state, placed, scenes)
@@ -221,15 +220,13 @@ class Labeller:
         unsafe, tests = self._unsafe(state, box, orientation, feasible & labelled & ~unreachable)
         return LabelMap(feasible & ~unreachable & ~unsafe, simulated, sims, labelled, unreachable, unsafe, tests)
 
-    def _immobile(self, state: PalletState, box: Box, orientation: int) -> np.ndarray | None:
-        """The boxes of `state` that cannot move under `box` (`statics.immobile_boxes`), for the stand shortcut;
-        None without it. The dead loads are the oracle's (measured once per pile) or, for a rule that needs
-        none, measured here."""
+    def _stand_rule(self, state: PalletState, box: Box, orientation: int) -> StandRule | None:
+        """The stand shortcut's rule for `box` on `state` (`statics.StandRule`); None without the shortcut. The
+        dead loads are the oracle's (measured once per pile) or, for a rule that needs none, measured here."""
         if not self.config.stand_statics:
             return None
         loads = self.oracle.top_load(state)
-        weight = box_physics(state.scenario, box, orientation).mass * GRAVITY
-        return immobile_boxes(state, weight, top_loads(state) if loads is None else loads)
+        return StandRule(state, box, orientation, top_loads(state) if loads is None else loads)
 
     def _unreachable(self, state: PalletState, box: Box, orientation: int, stable: np.ndarray) -> np.ndarray:
         """The `stable` cells the arm cannot carry `box` to (picked from buffer slot 0); none without an arm."""

@@ -7,15 +7,21 @@ by the test the crush rule (`pallet_suite.physics.reach`) applies to the boxes u
 every box that carries it, down to the pallet, rests on the floor or fully on immobile boxes (so it
 cannot rock or tip), and its lid holds its dead load (what its top bears in the settled pile) plus
 IMPACT times the new box's whole weight (dry friction: below its crush capacity a lid does not move).
-The pile must be at rest (finite `top_loads`), or its contacts do not carry its weights.
+The pile must be at rest (finite `top_loads`), or its contacts do not carry its weights. A supporter
+that would be immobile but for its lid (it holds its own dead load, but may give way under the new
+box) is no support and no danger: only the patches on immobile supporters count, so the box can stand
+on those alone, and a lid that gives way sinks away from the box until what it carries is below its
+capacity, while the box, its centre inside the immobile supports, would have to lift its centre of
+mass to follow it.
 
 The contact patches are the overlaps of the new box's collision footprint at its release pose (the
 noisy pose a check would drop it from) with the tops of its supporters at their settled poses; only
 tops within LEVEL_M of the highest one count. A supporter tilted over UPRIGHT_DEG, another box under
-the footprint whose top rises within LEVEL_M of it, or a neighbour beside it whose collision footprint
-at its settled pose comes within TOUCH_M of the box's (a neighbour turned by placement noise reaches
-past its grid cells; the release pose keeps clear of the cells only, so the contact solver would push
-the box, a drift no statics of the box alone foresees) leaves the cell to physics. MuJoCo's
+the footprint whose top rises within LEVEL_M of it, or a neighbour whose settled pose overlaps the box
+by more than PUSH_M (a neighbour turned or shifted at its settled pose reaches past its grid cells, and
+the release pose keeps clear of the cells only, so the contact solver pushes the box aside: a carton
+on `real` overlapped ~20 mm by a neighbour turned 11 degrees drifted 0.78 in, past the drift limit)
+leaves the cell to physics; a smaller overlap is taken off the margin. MuJoCo's
 soft contacts and the drop make the boundary fuzzy: on paper, real and holdout_soft_heavy
 random-play maps the oracle's load rule called boxes unstable whose centre of mass lay up to 0.16 in
 inside the hull (a 12 x 6 x 8 carton standing tall), and none beyond; the rule asks STAND_MARGIN_CELLS
@@ -25,16 +31,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from pallet_suite.boxes import Box
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.measure import up_axis
 from pallet_suite.physics.reach import IMPACT, support_areas
-from pallet_suite.physics.scene import SIDE_CLEARANCE_M, BoxPhysics, box_physics
-from pallet_suite.physics.world import top_z
+from pallet_suite.physics.scene import GRAVITY, SIDE_CLEARANCE_M, BoxPhysics, box_physics
 
 STAND_MARGIN_CELLS = 0.5  # the centre of mass must lie this far (grid cells) inside the support hull
 LEVEL_M = 0.001           # supporter tops within this of the highest one form the support surface
 UPRIGHT_DEG = 1.0         # a supporter tilted more than this leaves the cell to physics
-TOUCH_M = 0.0005          # a neighbour's collision footprint this close to the box's leaves the cell to physics
+PUSH_M = 0.0025           # a neighbour overlapping the box's footprint deeper than this leaves the cell to physics
 
 
 def immobile_boxes(state: PalletState, weight_n: float, top_load: np.ndarray) -> np.ndarray:
@@ -42,10 +48,16 @@ def immobile_boxes(state: PalletState, weight_n: float, top_load: np.ndarray) ->
     them: on the floor or fully supported by immobile boxes, their lid holding their dead load `top_load`
     (N per box, `oracle.top_loads`) plus IMPACT times `weight_n`. None of them if `top_load` is not finite
     (a pile not at rest)."""
+    return _columns(state, weight_n, top_load)[0]
+
+
+def _columns(state: PalletState, weight_n: float, top_load: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(immobile, lid only), bool[n] each: `immobile_boxes`, and the boxes that would be immobile but for their
+    lid, which holds their dead load but may give way under IMPACT times `weight_n` more."""
     n = len(state.placed)
-    immobile = np.zeros(n, dtype=bool)
+    immobile, lid_only = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
     if not n or not np.isfinite(top_load).all():
-        return immobile
+        return immobile, lid_only
     cells = np.array([b.cell for b in state.placed]).reshape(n, 3)
     extents = np.array([b.extent for b in state.placed]).reshape(n, 3)
     areas = support_areas(cells, extents)
@@ -53,9 +65,10 @@ def immobile_boxes(state: PalletState, weight_n: float, top_load: np.ndarray) ->
     holds = top_load + IMPACT * weight_n < capacity
     full = areas.sum(axis=1) >= extents[:, 0] * extents[:, 1]
     for i in np.argsort(cells[:, 2], kind="stable"):  # supporters before what they carry
-        below = areas[i] > 0
-        immobile[i] = holds[i] and (cells[i, 2] == 0 or (full[i] and immobile[below].all()))
-    return immobile
+        resting = cells[i, 2] == 0 or (full[i] and immobile[areas[i] > 0].all())
+        immobile[i] = holds[i] and resting
+        lid_only[i] = resting and not holds[i] and top_load[i] < capacity[i]
+    return immobile, lid_only
 
 
 def _rectangle(x: float, y: float, half: tuple[float, float], yaw: float) -> np.ndarray:
@@ -114,69 +127,97 @@ def _yaw(quat: np.ndarray) -> float:
     return float(2 * np.arctan2(quat[3], quat[0]))
 
 
-def support_depth(state: PalletState, placed: PlacedBox, release: np.ndarray) -> float | None:
-    """How far (m) the centre of `placed`, released at `release` (an 8-vector pose), lies inside the convex hull
-    of its contact patches on its supporters' tops (negative outside); None where the support is not one
-    level surface of upright boxes (a supporter tilted over UPRIGHT_DEG, or another box under the footprint
-    within LEVEL_M of the highest supporter top) or where a neighbour rising beside the box touches it
-    (`_touches_a_neighbour`: it would push the box, or carry part of it)."""
-    supporters = state.supporters(placed)
-    if not supporters:
-        return None
-    tops = np.array([top_z(state, j) for j in supporters])
-    high = tops.max()
-    (x0, y0, z0), (lx, ly, _) = placed.cell, placed.extent
-    for j, other in enumerate(state.placed):
-        (ox, oy, _), (ex, ey, _) = other.cell, other.extent
-        under = other.top < z0 and ox < x0 + lx and x0 < ox + ex and oy < y0 + ly and y0 < oy + ey
-        if under and top_z(state, j) > high - LEVEL_M:
-            return None
-    if any(up_axis(state.poses[j, 3:7])[2] < np.cos(np.radians(UPRIGHT_DEG)) for j in supporters):
-        return None
-    phys = box_physics(state.scenario, placed.box, placed.orientation)
-    footprint = _rectangle(release[0], release[1], _collision_half(phys), _yaw(release[3:7]))
-    if _touches_a_neighbour(state, footprint, high, high + phys.height):
-        return None
-    patches = [_clip(footprint, _collision_rectangle(state, j)) for j, top in zip(supporters, tops)
-               if top >= high - LEVEL_M]
-    return _depth(_hull(np.vstack(patches)), release[:2])
-
-
 def _collision_half(phys: BoxPhysics) -> tuple[float, float]:
     """Half sizes (m) of a box's collision footprint (`scene.box_body_xml`: SIDE_CLEARANCE_M narrower)."""
     return phys.half_size[0] - SIDE_CLEARANCE_M / 2, phys.half_size[1] - SIDE_CLEARANCE_M / 2
 
 
-def _collision_rectangle(state: PalletState, index: int, grow: float = 0.0) -> np.ndarray:
-    """The collision footprint of pile box `index` at its settled pose, grown by `grow` (m) on every side."""
-    placed, pose = state.placed[index], state.poses[index]
-    half = _collision_half(box_physics(state.scenario, placed.box, placed.orientation))
-    return _rectangle(pose[0], pose[1], (half[0] + grow, half[1] + grow), _yaw(pose[3:7]))
+def _axes(rectangle: np.ndarray) -> np.ndarray:
+    """(2, 2) unit normals of a rectangle's edges (the other two edges are parallel to these)."""
+    edges = rectangle[1:3] - rectangle[:2]
+    return np.stack([-edges[:, 1], edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1)[:, None]
 
 
-def _touches_a_neighbour(state: PalletState, footprint: np.ndarray, bottom: float, top: float) -> bool:
-    """Whether a pile box spanning heights between `bottom` and `top` (m), above the support surface, comes
-    within TOUCH_M of `footprint` (a box turned at its settled pose may reach past its grid cells)."""
-    centre = footprint.mean(axis=0)
-    reach = np.linalg.norm(footprint[0] - centre)
-    for j in range(len(state.placed)):
-        pose = state.poses[j]
-        if pose[2] >= top or top_z(state, j) <= bottom + LEVEL_M:
-            continue
-        rectangle = _collision_rectangle(state, j, TOUCH_M)
-        if np.linalg.norm(rectangle.mean(axis=0) - centre) > reach + np.linalg.norm(rectangle[0] - pose[:2]):
-            continue
-        if len(_clip(footprint, rectangle)) >= 3:
-            return True
-    return False
+def _overlap(a: np.ndarray, b: np.ndarray) -> float:
+    """How far (m) two rectangles (4 corners each) overlap along the axis that separates them best (separating
+    axis theorem): the shortest move that parts them; zero or negative if they are apart."""
+    axes = np.vstack([_axes(a), _axes(b)])
+    pa, pb = axes @ a.T, axes @ b.T
+    return float(np.minimum(pa.max(axis=1) - pb.min(axis=1), pb.max(axis=1) - pa.min(axis=1)).min())
 
 
-def stands(state: PalletState, placed: PlacedBox, release: np.ndarray, immobile: np.ndarray) -> bool:
-    """True if statics says `placed`, released at `release`, stands: every supporter is `immobile`
-    (`immobile_boxes` for its weight) and its centre lies STAND_MARGIN_CELLS inside its support hull."""
-    supporters = state.supporters(placed)
-    if not supporters or not immobile[supporters].all():
-        return False
-    depth = support_depth(state, placed, release)
-    cell = state.scenario.resolution * state.scenario.metres_per_unit
-    return depth is not None and depth >= STAND_MARGIN_CELLS * cell
+class StandRule:
+    """The stand rule for one box type and orientation on one pile: the pile's boxes read once (which cannot
+    move under the box, their tops, upright or not, their collision footprints at their settled poses),
+    then asked per candidate and release pose, as a label map does for hundreds of cells.
+
+    `top_load` is the dead load (N) each box's top bears in the settled pile (`oracle.top_loads`).
+    """
+
+    def __init__(self, state: PalletState, box: Box, orientation: int, top_load: np.ndarray) -> None:
+        scenario = state.scenario
+        self.state = state
+        self.phys = box_physics(scenario, box, orientation)
+        self.immobile, self.lid_only = _columns(state, self.phys.mass * GRAVITY, top_load)
+        pile = [box_physics(scenario, b.box, b.orientation) for b in state.placed]
+        poses = state.poses
+        self.bottoms = poses[:, 2]
+        self.tops = np.array([poses[i, 2] + p.height + poses[i, 7] for i, p in enumerate(pile)])
+        self.upright = np.array([up_axis(q)[2] >= np.cos(np.radians(UPRIGHT_DEG)) for q in poses[:, 3:7]], dtype=bool)
+        self.rectangles = [_rectangle(pose[0], pose[1], _collision_half(p), _yaw(pose[3:7])) for p, pose in zip(pile, poses)]
+        self.radii = np.array([np.hypot(*_collision_half(p)) for p in pile])
+        self.cells = np.array([b.cell for b in state.placed]).reshape(-1, 3)
+        self.ends = self.cells + np.array([b.extent for b in state.placed]).reshape(-1, 3)
+        self.margin = STAND_MARGIN_CELLS * scenario.resolution * scenario.metres_per_unit
+
+    def depth(self, placed: PlacedBox, release: np.ndarray) -> float | None:
+        """How far (m) the centre of `placed`, released at `release` (an 8-vector pose), lies inside the convex
+        hull of its contact patches on its immobile supporters' tops (negative outside), less how far a neighbour may
+        push it (`push`); None where the support is not one level surface of upright boxes (a supporter
+        tilted over UPRIGHT_DEG, or another box under the footprint within LEVEL_M of the highest supporter
+        top) or where a neighbour overlaps the box by more than PUSH_M."""
+        return self._support_depth(placed, release, self.state.supporters(placed), -np.inf)
+
+    def _support_depth(self, placed: PlacedBox, release: np.ndarray, supporters: list[int], enough: float) -> float | None:
+        """`depth`, given the supporters; a depth inside the hull below `enough` is returned before the push is
+        looked for (the push only lowers it)."""
+        if not supporters or not self.upright[supporters].all():
+            return None
+        high = self.tops[supporters].max()
+        (x0, y0, z0), (lx, ly, _) = placed.cell, placed.extent
+        under = ((self.ends[:, 2] < z0) & (self.cells[:, 0] < x0 + lx) & (x0 < self.ends[:, 0])
+                 & (self.cells[:, 1] < y0 + ly) & (y0 < self.ends[:, 1]))
+        if (self.tops[under] > high - LEVEL_M).any():
+            return None
+        footprint = _rectangle(release[0], release[1], _collision_half(self.phys), _yaw(release[3:7]))
+        patches = [_clip(footprint, self.rectangles[j]) for j in supporters
+                   if self.tops[j] >= high - LEVEL_M and self.immobile[j]]
+        inside = _depth(_hull(np.vstack(patches)), release[:2]) if patches else -np.inf
+        if inside < enough:
+            return inside
+        push = self.push(footprint, high, high + self.phys.height)
+        return None if push > PUSH_M else inside - push
+
+    def push(self, footprint: np.ndarray, bottom: float, top: float) -> float:
+        """The deepest overlap (m) of a pile box rising above the support surface with the new box, whose
+        collision footprint at its release pose is `footprint` and which spans heights `bottom` to `top` (m):
+        how far the contact solver may push the box. The overlap with one box is the shortest move that parts
+        the two, sideways (`_overlap`) or up and down; zero if none overlaps. A neighbour turned or shifted at
+        its settled pose may reach past its grid cells, and the release pose keeps clear of the cells only."""
+        centre = footprint.mean(axis=0)
+        rising = np.minimum(top, self.tops) - np.maximum(bottom, self.bottoms)
+        close = np.hypot(*(self.state.poses[:, :2] - centre).T) <= self.radii + np.hypot(*_collision_half(self.phys))
+        push = 0.0
+        for j in np.flatnonzero((rising > 0) & (self.tops > bottom + LEVEL_M) & close):
+            push = max(push, min(float(rising[j]), _overlap(footprint, self.rectangles[j])))
+        return push
+
+    def stands(self, placed: PlacedBox, release: np.ndarray) -> bool:
+        """True if statics says `placed`, released at `release`, stands: every supporter cannot move
+        (`immobile_boxes`) or may only give way by its lid, and its centre lies STAND_MARGIN_CELLS inside the
+        hull of its patches on the immobile ones, less any push."""
+        supporters = self.state.supporters(placed)
+        if not supporters or not (self.immobile | self.lid_only)[supporters].all():
+            return False
+        depth = self._support_depth(placed, release, supporters, self.margin)
+        return depth is not None and depth >= self.margin

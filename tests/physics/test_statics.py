@@ -11,7 +11,7 @@ from pallet_suite.labelling.states import mid_episode_queries
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import StabilityOracle, top_loads
 from pallet_suite.physics.scene import GRAVITY, SIDE_CLEARANCE_M, box_physics
-from pallet_suite.physics.statics import STAND_MARGIN_CELLS, immobile_boxes, stands, support_depth
+from pallet_suite.physics.statics import PUSH_M, STAND_MARGIN_CELLS, StandRule, immobile_boxes
 from pallet_suite.physics.world import release_pose
 from pallet_suite.scenario import load_scenario
 from tests.conftest import HARD6, SOFT4
@@ -32,13 +32,17 @@ def immobile(state, box, orientation=0):
     return immobile_boxes(state, box_physics(state.scenario, box, orientation).mass * GRAVITY, top_loads(state))
 
 
+def rule(state, box, orientation=0):
+    return StandRule(state, box, orientation, top_loads(state))
+
+
 def test_a_box_centred_on_a_hard_one_stands_and_physics_agrees(quick):
     state = pile(quick, (HARD4, 0, 0))
     placed = state.candidate(HARD4, 0, 0, 0)
     release = release_pose(state, placed)
     # Centred on an equal box: the hull is the collision footprint, its edges half a box minus the clearance away.
-    assert support_depth(state, placed, release) == pytest.approx(3 * INCH - SIDE_CLEARANCE_M / 2, abs=1e-3)
-    assert immobile(state, HARD4).all() and stands(state, placed, release, immobile(state, HARD4))
+    assert rule(state, HARD4).depth(placed, release) == pytest.approx(3 * INCH - SIDE_CLEARANCE_M / 2, abs=1e-3)
+    assert immobile(state, HARD4).all() and rule(state, HARD4).stands(placed, release)
     assert StabilityOracle(quick).judge(state, placed).stable
 
 
@@ -47,20 +51,34 @@ def test_a_box_over_the_edge_is_left_to_physics(quick):
     state = pile(quick, (HARD4, 0, 0))
     placed = state.candidate(HARD4, 0, 3, 0)
     release = release_pose(state, placed)
-    assert abs(support_depth(state, placed, release)) < STAND_MARGIN_CELLS * INCH
-    assert not stands(state, placed, release, immobile(state, HARD4))
+    assert abs(rule(state, HARD4).depth(placed, release)) < STAND_MARGIN_CELLS * INCH
+    assert not rule(state, HARD4).stands(placed, release)
 
 
 def test_a_lid_that_may_give_way_leaves_the_box_to_physics(quick):
     # A hard box weighs more than half the soft box's crush capacity: the lid may move, so no shortcut,
-    # although the centre is well inside; physics says it crushes the soft box.
+    # although the centre is well inside the soft box; physics says it crushes it.
     state = pile(quick, (SOFT4, 0, 0))
     assert 2 * box_physics(quick, HARD4, 0).mass * GRAVITY > box_physics(quick, SOFT4, 0).crush_capacity_n
     placed = state.candidate(HARD4, 0, 0, 0)
     release = release_pose(state, placed)
-    assert support_depth(state, placed, release) > STAND_MARGIN_CELLS * INCH
-    assert not immobile(state, HARD4).any() and not stands(state, placed, release, immobile(state, HARD4))
+    assert not immobile(state, HARD4).any() and not rule(state, HARD4).stands(placed, release)
     assert not StabilityOracle(quick).judge(state, placed).stable
+
+
+def test_a_box_stands_on_its_immobile_supporters_alone_beside_a_lid_that_may_give_way(paper):
+    # An 8 x 6 hard box across a hard and a soft 6 x 6 x 4: with six of its eight cells (and its centre, 2 in
+    # inside) on the hard box it stands there whatever the soft lid does; shifted two cells, its centre is
+    # over the edge between them and physics must judge it.
+    state = pile(paper, (HARD4, 0, 0), (SOFT4, 6, 0))
+    long_box = Box((8, 6, 6), 5000, 3)
+    stand = rule(state, long_box)
+    assert stand.immobile.tolist() == [True, False] and stand.lid_only.tolist() == [False, True]
+    on_hard, across = state.candidate(long_box, 0, 0, 0), state.candidate(long_box, 0, 2, 0)
+    release = release_pose(state, on_hard)
+    assert stand.depth(on_hard, release) == pytest.approx(2 * INCH - SIDE_CLEARANCE_M / 2, abs=1e-3)
+    assert stand.stands(on_hard, release) and StabilityOracle(paper).judge(state, on_hard).stable
+    assert not stand.stands(across, release_pose(state, across))
 
 
 def test_a_lid_that_gives_way_below_makes_the_column_above_mobile(quick):
@@ -83,7 +101,7 @@ def test_a_tilted_supporter_leaves_the_box_to_physics(quick):
     angle = np.radians(2.0)
     state.poses[0, 3:7] = [np.cos(angle / 2), np.sin(angle / 2), 0.0, 0.0]
     placed = state.candidate(HARD4, 0, 0, 0)
-    assert support_depth(state, placed, release_pose(state, placed)) is None
+    assert rule(state, HARD4).depth(placed, release_pose(state, placed)) is None
 
 
 @pytest.mark.parametrize("preset,seed,maps", [("paper", 27, 2), ("holdout_soft_heavy", 29, 2), ("real", 21, 2)])
@@ -91,11 +109,11 @@ def test_physics_says_stable_on_every_draw_the_rule_decides_on_random_play(prese
     scenario = load_scenario(preset=preset)
     oracle, decided, left = StabilityOracle(scenario), 0, 0
     for q in mid_episode_queries(scenario, maps, seed=seed):
-        still = immobile(q.state, q.box, q.orientation)
+        stand = rule(q.state, q.box, q.orientation)
         for x, y in np.argwhere(shortcuts(q.state, q.box, q.orientation).to_simulate):
             placed = q.state.candidate(q.box, q.orientation, int(x), int(y))
             release = release_pose(q.state, placed, cell_rng(q.seed, int(x), int(y)))
-            if stands(q.state, placed, release, still):
+            if stand.stands(placed, release):
                 assert oracle.scene(q.state, placed).run(release).stable, (q.seed, x, y)
                 decided += 1
             else:
@@ -104,11 +122,18 @@ def test_physics_says_stable_on_every_draw_the_rule_decides_on_random_play(prese
 
 
 def test_a_turned_neighbour_reaching_over_the_footprint_leaves_the_box_to_physics(quick):
-    # A tall hard box beside the support, turned 10 degrees at its settled pose, reaches past its grid cells
-    # into the new box's footprint: the contact solver would push the box, so statics must not decide.
+    # A tall hard box beside the support, turned at its settled pose, reaches past its grid cells into the
+    # new box's footprint: the contact solver would push the box, so statics must not decide. Turned 3
+    # degrees, it overlaps by under PUSH_M, and the push only eats into the margin.
     state = pile(quick, (HARD4, 0, 0), (HARD6, 6, 0))
     placed = state.candidate(HARD4, 0, 0, 0)
-    assert support_depth(state, placed, release_pose(state, placed)) is not None
-    yaw = np.radians(10.0)
-    state.poses[1, 3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
-    assert support_depth(state, placed, release_pose(state, placed)) is None
+    release = release_pose(state, placed)
+    square = rule(state, HARD4).depth(placed, release)
+    for degrees, pushed in ((3.0, True), (10.0, False)):
+        yaw = np.radians(degrees)
+        state.poses[1, 3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+        depth = rule(state, HARD4).depth(placed, release)
+        if pushed:
+            assert square - PUSH_M <= depth < square
+        else:
+            assert depth is None
