@@ -7,7 +7,12 @@ by the test the crush rule (`pallet_suite.physics.reach`) applies to the boxes u
 every box that carries it, down to the pallet, rests on the floor or fully on immobile boxes (so it
 cannot rock or tip), and its lid holds its dead load (what its top bears in the settled pile) plus
 IMPACT times the new box's whole weight (dry friction: below its crush capacity a lid does not move).
-The pile must be at rest (finite `top_loads`), or its contacts do not carry its weights. A supporter
+The pile must be at rest (finite `top_loads`), or its contacts do not carry its weights. No box of the
+column may be over MASS_RATIO times lighter than the new box: MuJoCo's contacts give way in proportion
+to the inverse inertia they push against (`pallet_suite.physics.scene`), so a light box under a heavy
+eccentric load sinks into what carries it at the loaded edge and tilts (on `general` catalog draws, boxes
+11 to 36 times heavier than their hard supporter tipped with their centre up to 1.9 in inside the
+hull; up to 3.6 times heavier, on `real`, none did). A supporter
 that would be immobile but for its lid (it holds its own dead load, but may give way under the new
 box) is no support and no danger: only the patches on immobile supporters count, so the box can stand
 on those alone, and a lid that gives way sinks away from the box until what it carries is below its
@@ -41,13 +46,14 @@ STAND_MARGIN_CELLS = 0.5  # the centre of mass must lie this far (grid cells) in
 LEVEL_M = 0.001           # supporter tops within this of the highest one form the support surface
 UPRIGHT_DEG = 1.0         # a supporter tilted more than this leaves the cell to physics
 PUSH_M = 0.0025           # a neighbour overlapping the box's footprint deeper than this leaves the cell to physics
+MASS_RATIO = 3.0          # a box more than this many times heavier than one that carries it leaves the cell to physics
 
 
 def immobile_boxes(state: PalletState, weight_n: float, top_load: np.ndarray) -> np.ndarray:
     """bool[n]: the pile's boxes that cannot move when a box of `weight_n` newtons lands on them or above
     them: on the floor or fully supported by immobile boxes, their lid holding their dead load `top_load`
-    (N per box, `oracle.top_loads`) plus IMPACT times `weight_n`. None of them if `top_load` is not finite
-    (a pile not at rest)."""
+    (N per box, `oracle.top_loads`) plus IMPACT times `weight_n`, and at least 1 / MASS_RATIO of the box's
+    mass. None of them if `top_load` is not finite (a pile not at rest)."""
     return _columns(state, weight_n, top_load)[0]
 
 
@@ -61,13 +67,15 @@ def _columns(state: PalletState, weight_n: float, top_load: np.ndarray) -> tuple
     cells = np.array([b.cell for b in state.placed]).reshape(n, 3)
     extents = np.array([b.extent for b in state.placed]).reshape(n, 3)
     areas = support_areas(cells, extents)
-    capacity = np.array([box_physics(state.scenario, b.box, b.orientation).crush_capacity_n for b in state.placed])
-    holds = top_load + IMPACT * weight_n < capacity
+    phys = [box_physics(state.scenario, b.box, b.orientation) for b in state.placed]
+    capacity = np.array([p.crush_capacity_n for p in phys])
+    heavy = np.array([p.mass for p in phys]) * GRAVITY * MASS_RATIO >= weight_n  # not many times lighter than the box
+    holds = (top_load + IMPACT * weight_n < capacity) & heavy
     full = areas.sum(axis=1) >= extents[:, 0] * extents[:, 1]
     for i in np.argsort(cells[:, 2], kind="stable"):  # supporters before what they carry
         resting = cells[i, 2] == 0 or (full[i] and immobile[areas[i] > 0].all())
         immobile[i] = holds[i] and resting
-        lid_only[i] = resting and not holds[i] and top_load[i] < capacity[i]
+        lid_only[i] = resting and not holds[i] and heavy[i] and top_load[i] < capacity[i]
     return immobile, lid_only
 
 

@@ -67,10 +67,10 @@ def test_a_lid_that_may_give_way_leaves_the_box_to_physics(quick):
 
 
 def test_a_box_stands_on_its_immobile_supporters_alone_beside_a_lid_that_may_give_way(paper):
-    # An 8 x 6 hard box across a hard and a soft 6 x 6 x 4: with six of its eight cells (and its centre, 2 in
-    # inside) on the hard box it stands there whatever the soft lid does; shifted two cells, its centre is
-    # over the edge between them and physics must judge it.
-    state = pile(paper, (HARD4, 0, 0), (SOFT4, 6, 0))
+    # An 8 x 6 hard box across a hard and a soft (but dense) 6 x 6 x 4: with six of its eight cells (and its
+    # centre, 2 in inside) on the hard box it stands there whatever the soft lid does; shifted two cells, its
+    # centre is over the edge between them and physics must judge it.
+    state = pile(paper, (HARD4, 0, 0), (Box((6, 6, 4), 4000, 0.5), 6, 0))
     long_box = Box((8, 6, 6), 5000, 3)
     stand = rule(state, long_box)
     assert stand.immobile.tolist() == [True, False] and stand.lid_only.tolist() == [False, True]
@@ -79,6 +79,19 @@ def test_a_box_stands_on_its_immobile_supporters_alone_beside_a_lid_that_may_giv
     assert stand.depth(on_hard, release) == pytest.approx(2 * INCH - SIDE_CLEARANCE_M / 2, abs=1e-3)
     assert stand.stands(on_hard, release) and StabilityOracle(paper).judge(state, on_hard).stable
     assert not stand.stands(across, release_pose(state, across))
+
+
+def test_a_box_many_times_heavier_than_its_supporter_is_left_to_physics(quick):
+    # A hard 6 x 6 x 6 two cells off the centre of a hard 6 x 6 x 4, its centre 1 in inside the edge: on a box of
+    # its own density it stands; on one 25 times lighter (as strong), MuJoCo's contacts give way at the
+    # loaded edge and both tip, so the rule must not decide it.
+    for density, heavy_enough in ((5000, True), (200, False)):
+        state = pile(quick, (Box((6, 6, 4), density, 3), 0, 0))
+        placed = state.candidate(HARD6, 0, 2, 0)
+        release = release_pose(state, placed)
+        assert rule(state, HARD6).immobile.tolist() == [heavy_enough]
+        assert rule(state, HARD6).stands(placed, release) == heavy_enough
+        assert StabilityOracle(quick).judge(state, placed).stable == heavy_enough
 
 
 def test_a_lid_that_gives_way_below_makes_the_column_above_mobile(quick):
