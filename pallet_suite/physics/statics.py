@@ -184,11 +184,13 @@ class StandRule:
         push it (`push`); None where the support is not one level surface of upright boxes (a supporter
         tilted over UPRIGHT_DEG, or another box under the footprint within LEVEL_M of the highest supporter
         top) or where a neighbour overlaps the box by more than PUSH_M."""
-        return self._support_depth(placed, release, self.state.supporters(placed), -np.inf)
+        return self._support_depth(placed, release, self.state.supporters(placed), None)
 
-    def _support_depth(self, placed: PlacedBox, release: np.ndarray, supporters: list[int], enough: float) -> float | None:
-        """`depth`, given the supporters; a depth inside the hull below `enough` is returned before the push is
-        looked for (the push only lowers it)."""
+    def _support_depth(self, placed: PlacedBox, release: np.ndarray, supporters: list[int],
+                       enough: float | None) -> float | None:
+        """`depth`, given the supporters; with `enough`, a lower bound of it where that bound already reaches
+        `enough` (the depth in the deepest single patch: the hull holds every patch), and a depth inside the
+        hull below `enough` returned before the push is looked for (the push only lowers it)."""
         if not supporters or not self.upright[supporters].all():
             return None
         high = self.tops[supporters].max()
@@ -197,11 +199,15 @@ class StandRule:
                  & (self.cells[:, 1] < y0 + ly) & (y0 < self.ends[:, 1]))
         if (self.tops[under] > high - LEVEL_M).any():
             return None
-        footprint = _rectangle(release[0], release[1], _collision_half(self.phys), _yaw(release[3:7]))
-        patches = [_clip(footprint, self.rectangles[j]) for j in supporters
-                   if self.tops[j] >= high - LEVEL_M and self.immobile[j]]
-        inside = _depth(_hull(np.vstack(patches)), release[:2]) if patches else -np.inf
-        if inside < enough:
+        half = _collision_half(self.phys)
+        footprint = _rectangle(release[0], release[1], half, _yaw(release[3:7]))
+        carrying = [j for j in supporters if self.tops[j] >= high - LEVEL_M and self.immobile[j]]
+        # The centre of the footprint lies min(half) inside it; in a patch (footprint and top, both convex) as
+        # deep as in the shallower of the two.
+        inside = max((min(min(half), _depth(self.rectangles[j], release[:2])) for j in carrying), default=-np.inf)
+        if carrying and (enough is None or inside - PUSH_M < enough):
+            inside = _depth(_hull(np.vstack([_clip(footprint, self.rectangles[j]) for j in carrying])), release[:2])
+        if enough is not None and inside < enough:
             return inside
         push = self.push(footprint, high, high + self.phys.height)
         return None if push > PUSH_M else inside - push
