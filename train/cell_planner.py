@@ -2,9 +2,10 @@
 
 Without verification the planner plays the policy's most likely allowed action: the learned
 planner as trained, no simulation at run time. With `verify=K` the K most likely allowed actions
-are physics-checked in order (`pallet_suite.planners.verify`, as greedy checks its candidates: with
-the transport test too when the scenario names one) and the first that holds is played; this spends K x `samples` simulations per decision at most, so it
-is reported apart from the pure learned planner. When the mask allows no cell at all (on `paper`,
+are physics-checked in order (`pallet_suite.planners.verify`, as greedy checks its candidates) and
+the first that holds is played; this spends K x `samples` simulations per decision at most (and, when
+the scenario names a transport test, one exact drop and one transport test per candidate that stands),
+so it is reported apart from the pure learned planner. When the mask allows no cell at all (on `paper`,
 judged by physics alone, that ended 2 of the 5 episodes verification otherwise loses), it also
 rescues the decision: the policy's K most likely placements among the cells where the box merely fits are
 checked the same way, and the planner gives up only if none of them holds (up to 2K x `samples`

@@ -146,7 +146,13 @@ def deploy(ctx: click.Context, target: str, plan_file, scenario, planner_name, c
            record, controller, video_camera, video_size, fps, verbose, camera, calibration_file, tags_file, can_interface, can_channel, bitrate, can_log, dry_run, inject_fault,
            no_pile_check, picture, yes, save_plans, as_json) -> None:
     """Check plans with a robot: in robosuite (arm physics) or on the cell over CAN."""
-    verify = verify if checkpoint else 0  # --verify concerns trained planners; greedy checks by design
+    if not checkpoint:  # --verify concerns trained planners; greedy checks by design, a plan is replayed
+        if verify and ctx.get_parameter_source("verify") is click.core.ParameterSource.COMMANDLINE:
+            from pallet_suite.errors import PalletError
+
+            raise PalletError("--verify applies to a trained planner (--checkpoint); greedy verifies by design "
+                              "and --plan replays its placements")
+        verify = 0
     plan = None
     if plan_file is not None:
         from pallet_suite.planners.plan_replay import PlanPlanner

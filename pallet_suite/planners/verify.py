@@ -22,8 +22,9 @@ from pallet_suite.scenario import Scenario
 
 def decision_oracle(scenario: Scenario) -> StabilityOracle:
     """The oracle a planner checks its candidates with: gravity alone, or, when the scenario names a
-    transport test (`transport: {k: ...}`), gravity and that test at k (`TransportOracle`), so a planner
-    never plays a placement the episode would then judge transport-unsafe."""
+    transport test (`transport: {k: ...}`), gravity and that test at k on the pile dropped exactly
+    (`TransportOracle`), so a planner prefers candidates that keep the pile transport-safe (when none does,
+    `verify_candidates` still plays the best-ranked one, and the episode may end transport-unsafe)."""
     return StabilityOracle(scenario) if scenario.transport_k is None else TransportOracle(scenario)
 
 

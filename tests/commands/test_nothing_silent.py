@@ -93,3 +93,13 @@ def test_every_train_flag_is_compared_on_resume():
     from pallet_suite.train.commands.train import train
 
     assert {p.name for p in train.params} == set(SETTINGS) | set(SCENARIO_PARAMS) | set(APPLIED)
+
+
+@pytest.mark.parametrize("chooser", [["--planner", "greedy"], ["--plan", "real_three"]])
+def test_deploy_refuses_a_verify_it_cannot_honour(chooser):
+    """`--verify K` given with a planner that does not take it is an error, as in `pallet eval` (it used to be
+    dropped); deploy's own default of 6 still applies only to trained planners."""
+    result = CliRunner().invoke(main, ["deploy", "--target", "robosuite", *chooser, "--verify", "3", "--episodes", "1"])
+    assert result.exit_code == 2
+    assert result.stderr.strip().splitlines()[-1].endswith(
+        "--verify applies to a trained planner (--checkpoint); greedy verifies by design and --plan replays its placements")

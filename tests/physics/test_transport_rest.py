@@ -48,7 +48,8 @@ def test_the_pulses_run_under_the_elliptic_cone_from_a_pile_at_rest_under_it(pil
     for state in piles:
         test = TransportTest(state)
         assert test.scene.model.opt.cone == ELLIPTIC
-        # Rested under the pyramid alone, the same piles drift 0.002-0.003 in once the cone is elliptic.
+        # Settled once (under the pyramid alone) the same piles still drift 0.002-0.003 in under the elliptic
+        # cone; the elliptic finish brings that to 0.0002-0.0003 in.
         assert drift_at_rest(test) < 0.001
         assert drift_at_rest(rested_under(state, PRE_SETTLE_CONE)) > 0.001
 
@@ -65,3 +66,13 @@ def test_a_pile_that_does_not_stand_freed_is_refused():
     state = random_stable_piles(PAPER, (10,), 5)[10]
     with pytest.raises(PalletError, match="does not stand"):
         TransportTest(state)
+
+
+def test_a_pile_the_two_cone_rest_tips_is_rested_under_the_elliptic_cone_alone():
+    """Seed 7's 10-box pile drifts past the oracle's limit under the two-cone rest but stands under the
+    elliptic one: the test falls back to that rest (whose verdict it is) instead of refusing the pile."""
+    state = random_stable_piles(PAPER, (10,), 7)[10]
+    test = TransportTest(state)  # built: the fallback rested it
+    assert test._rest_under((PRE_SETTLE_CONE, ELLIPTIC)) == "drift"
+    assert test._rest_under((ELLIPTIC,)) is None
+    assert test.scene.model.opt.cone == ELLIPTIC
