@@ -20,8 +20,9 @@ def label_audit(scenario, count: int, cells_per_map: int, seed: int, as_json: bo
     """Check the physics labels on random-play states: shortcut disagreement, heuristic vs physics.
 
     Simulates cells that the labeller's shortcuts decide without simulation (pallet floor: stable;
-    under 25 % support: unstable) and counts disagreements, then scores Zhao et al.'s heuristic
-    mask against the physics labels (IoU, precision, recall, maps where it is a subset).
+    under 25 % support: unstable; lids that cannot carry the box: unstable; the stand rule: stable)
+    and counts disagreements, then scores Zhao et al.'s heuristic mask against the physics labels
+    (IoU, precision, recall, maps where it is a subset).
     """
     from tqdm import tqdm
 

@@ -1,7 +1,10 @@
 """Studies that say whether the labels can be trusted, reproducible from the command line.
 
 1. Shortcut disagreement: for a sample of cells that a shortcut decides (floor -> stable, under 25 %
-   support -> unstable), run the full simulation anyway and count how often it disagrees.
+   support -> unstable, lids that cannot carry the box -> unstable, the stand rule -> stable), run the
+   full simulation anyway (every box the load can reach free) and count how often it disagrees. The stand
+   rule decides a draw, not a cell: its sample is the cells whose first draw it decides, simulated at
+   that very draw.
 2. Heuristic vs physics: Zhao et al.'s support rule against the physics labels, as IoU, precision
    and recall of the feasible set, and whether the heuristic's set lies inside the physics one.
 
@@ -17,7 +20,9 @@ import numpy as np
 from pallet_suite.labelling.labeller import Labeller, cell_rng, shortcuts
 from pallet_suite.labelling.states import Query, iter_mid_episode_queries
 from pallet_suite.masks.geometric import HeuristicMask
-from pallet_suite.physics.oracle import StabilityOracle
+from pallet_suite.physics.oracle import StabilityOracle, top_loads
+from pallet_suite.physics.statics import StandRule
+from pallet_suite.physics.world import release_pose
 from pallet_suite.scenario import Scenario
 
 # (items, stage name, item count) -> the same items, e.g. wrapped in a progress bar
@@ -38,19 +43,36 @@ class Disagreement:
 
 def shortcut_disagreement(queries: Iterable[Query], oracle: StabilityOracle, cells_per_map: int = 10,
                           seed: int = 0) -> dict[str, Disagreement]:
-    """Simulate up to `cells_per_map` random floor and low-support cells per query, with the labels' noise."""
+    """Simulate up to `cells_per_map` random cells per query and shortcut (floor, low support, crushed lids,
+    the stand rule), each with the labels' noise for that cell."""
     rng = np.random.default_rng(seed)
-    counts = {"floor": [0, 0], "low_support": [0, 0]}
+    counts = {"floor": [0, 0], "low_support": [0, 0], "crushed": [0, 0], "stands": [0, 0]}
     for query in queries:
-        cuts = shortcuts(query.state, query.box, query.orientation)
-        for name, mask, expected in (("floor", cuts.floor, True), ("low_support", cuts.low_support, False)):
+        state, box, orientation = query.state, query.box, query.orientation
+        cuts = shortcuts(state, box, orientation)
+        stands = _stand_cells(query, cuts.to_simulate)
+        for name, mask, expected in (("floor", cuts.floor, True), ("low_support", cuts.low_support, False),
+                                     ("crushed", cuts.crushed, False), ("stands", stands, True)):
             cells = np.argwhere(mask)
             for x, y in cells[rng.permutation(len(cells))[:cells_per_map]]:
-                placed = query.state.candidate(query.box, query.orientation, int(x), int(y))
-                stable = oracle.judge(query.state, placed, cell_rng(query.seed, int(x), int(y))).stable
+                placed = state.candidate(box, orientation, int(x), int(y))
+                stable = oracle.judge(state, placed, cell_rng(query.seed, int(x), int(y))).stable
                 counts[name][0] += 1
                 counts[name][1] += stable != expected
     return {name: Disagreement(*c) for name, c in counts.items()}
+
+
+def _stand_cells(query: Query, candidates: np.ndarray) -> np.ndarray:
+    """The `candidates` cells whose first noisy draw (the labels' `cell_rng`) the stand rule decides."""
+    stands = np.zeros_like(candidates)
+    if not candidates.any():
+        return stands
+    state, box, orientation = query.state, query.box, query.orientation
+    rule = StandRule(state, box, orientation, top_loads(state))
+    for x, y in np.argwhere(candidates):
+        placed = state.candidate(box, orientation, int(x), int(y))
+        stands[x, y] = rule.stands(placed, release_pose(state, placed, cell_rng(query.seed, int(x), int(y))))
+    return stands
 
 
 def set_agreement(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:

@@ -19,8 +19,8 @@ def test_label_audit_text_names_both_studies():
     result = CliRunner().invoke(main, ARGS)
     assert result.exit_code == 0, result.output
     lines = result.stdout.splitlines()
-    assert [line.split()[1] for line in lines[:2]] == ["floor", "low_support"]
-    assert lines[2].startswith("heuristic vs physics: IoU ")
+    assert [line.split()[1] for line in lines[:4]] == ["floor", "low_support", "crushed", "stands"]
+    assert lines[4].startswith("heuristic vs physics: IoU ")
 
 
 def test_the_study_reports_progress_per_stage(quick):
