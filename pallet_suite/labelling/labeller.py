@@ -162,7 +162,8 @@ def transport_column(state: PalletState, placed: PlacedBox) -> PalletState:
 
 
 class Labeller:
-    """Labels maps for one scenario; `fast=False` is the plain per-cell oracle path used as reference.
+    """Labels maps for one scenario; `fast=False` asks the oracle per cell instead of rerunning one compiled scene
+    per distinct scene (the same labels: the check of the fast path), the shortcuts of `config` taken either way.
     `arm` (the scenario's arm) makes the stable cells it cannot reach infeasible; `transport_k` (g) makes
     the stable cells whose column fails the transport test at that k infeasible."""
 

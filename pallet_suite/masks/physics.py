@@ -1,4 +1,6 @@
-"""The `physics` mask: the labeller itself, every cell judged by the stability oracle (ground truth)."""
+"""The `physics` mask: the labeller itself (`Labeller.for_scenario`), every cell judged by physics, the stability
+oracle or the statics shortcuts the labeller takes where they decide (the ground truth the learned mask learns;
+`pallet label-audit` measures the shortcuts against simulation)."""
 from __future__ import annotations
 
 from pathlib import Path

@@ -26,11 +26,15 @@ the footprint whose top rises within LEVEL_M of it, or a neighbour whose settled
 by more than PUSH_M (a neighbour turned or shifted at its settled pose reaches past its grid cells, and
 the release pose keeps clear of the cells only, so the contact solver pushes the box aside: a carton
 on `real` overlapped ~20 mm by a neighbour turned 11 degrees drifted 0.78 in, past the drift limit)
-leaves the cell to physics; a smaller overlap is taken off the margin. MuJoCo's
-soft contacts and the drop make the boundary fuzzy: on paper, real and holdout_soft_heavy
-random-play maps the oracle's load rule called boxes unstable whose centre of mass lay up to 0.16 in
-inside the hull (a 12 x 6 x 8 carton standing tall), and none beyond; the rule asks STAND_MARGIN_CELLS
-of a grid cell (0.5 in on those presets).
+leaves the cell to physics; a smaller overlap is taken off the margin. So does a tilted box among those
+neighbours (its footprint is read as upright), and a slender box: one standing over SLENDER times taller than
+its narrower base side, which the drop can set rocking (on a `general` draw a 6 x 4 x 10 in box standing on a
+supporter turned 7.4 degrees tipped in 1 of 60 drops with its centre 1.96 in inside the hull; at 8 in tall, 0
+of 60). MuJoCo's soft contacts and the drop make the boundary fuzzy: on paper, real and holdout_soft_heavy
+random-play maps the oracle's load rule called boxes unstable whose centre of mass lay up to 0.16 in inside
+the hull (a 12 x 6 x 8 carton standing tall), on `general` and `holdout_flat` draws up to 0.42 in, and none
+beyond among ~130,000 draws the rule decided but for the slender box above; the rule asks STAND_MARGIN_M
+(half an inch, whatever the grid's resolution).
 """
 from __future__ import annotations
 
@@ -42,7 +46,8 @@ from pallet_suite.physics.measure import up_axis
 from pallet_suite.physics.reach import IMPACT, support_areas
 from pallet_suite.physics.scene import GRAVITY, SIDE_CLEARANCE_M, BoxPhysics, box_physics
 
-STAND_MARGIN_CELLS = 0.5  # the centre of mass must lie this far (grid cells) inside the support hull
+STAND_MARGIN_M = 0.0127   # the centre of mass must lie this far (m, half an inch) inside the support hull
+SLENDER = 2.0             # a box standing more than this many times taller than its narrower base side: physics
 LEVEL_M = 0.001           # supporter tops within this of the highest one form the support surface
 UPRIGHT_DEG = 1.0         # a supporter tilted more than this leaves the cell to physics
 PUSH_M = 0.0025           # a neighbour overlapping the box's footprint deeper than this leaves the cell to physics
@@ -132,6 +137,8 @@ def _depth(hull: np.ndarray, point: np.ndarray) -> float:
 
 
 def _yaw(quat: np.ndarray) -> float:
+    """The turn (rad) about z of a pose quaternion (w, x, y, z), read as a yaw alone (boxes off upright are
+    left to physics before their footprints matter)."""
     return float(2 * np.arctan2(quat[3], quat[0]))
 
 
@@ -176,7 +183,8 @@ class StandRule:
         self.radii = np.array([np.hypot(*_collision_half(p)) for p in pile])
         self.cells = np.array([b.cell for b in state.placed]).reshape(-1, 3)
         self.ends = self.cells + np.array([b.extent for b in state.placed]).reshape(-1, 3)
-        self.margin = STAND_MARGIN_CELLS * scenario.resolution * scenario.metres_per_unit
+        height, base = self.phys.height, 2 * min(self.phys.half_size[:2])
+        self.slender = height > SLENDER * base
 
     def depth(self, placed: PlacedBox, release: np.ndarray) -> float | None:
         """How far (m) the centre of `placed`, released at `release` (an 8-vector pose), lies inside the convex
@@ -217,21 +225,24 @@ class StandRule:
         collision footprint at its release pose is `footprint` and which spans heights `bottom` to `top` (m):
         how far the contact solver may push the box. The overlap with one box is the shortest move that parts
         the two, sideways (`_overlap`) or up and down; zero if none overlaps. A neighbour turned or shifted at
-        its settled pose may reach past its grid cells, and the release pose keeps clear of the cells only."""
+        its settled pose may reach past its grid cells, and the release pose keeps clear of the cells only.
+        Infinite if such a box is tilted over UPRIGHT_DEG."""
         centre = footprint.mean(axis=0)
         rising = np.minimum(top, self.tops) - np.maximum(bottom, self.bottoms)
         close = np.hypot(*(self.state.poses[:, :2] - centre).T) <= self.radii + np.hypot(*_collision_half(self.phys))
         push = 0.0
         for j in np.flatnonzero((rising > 0) & (self.tops > bottom + LEVEL_M) & close):
+            if not self.upright[j]:
+                return np.inf  # its footprint is read as upright: how far it reaches is unknown
             push = max(push, min(float(rising[j]), _overlap(footprint, self.rectangles[j])))
         return push
 
     def stands(self, placed: PlacedBox, release: np.ndarray) -> bool:
-        """True if statics says `placed`, released at `release`, stands: every supporter cannot move
-        (`immobile_boxes`) or may only give way by its lid, and its centre lies STAND_MARGIN_CELLS inside the
-        hull of its patches on the immobile ones, less any push."""
+        """True if statics says `placed`, released at `release`, stands: it is not slender, every supporter
+        cannot move (`immobile_boxes`) or may only give way by its lid, and its centre lies STAND_MARGIN_M
+        inside the hull of its patches on the immobile ones, less any push."""
         supporters = self.state.supporters(placed)
-        if not supporters or not (self.immobile | self.lid_only)[supporters].all():
+        if self.slender or not supporters or not (self.immobile | self.lid_only)[supporters].all():
             return False
-        depth = self._support_depth(placed, release, supporters, self.margin)
-        return depth is not None and depth >= self.margin
+        depth = self._support_depth(placed, release, supporters, STAND_MARGIN_M)
+        return depth is not None and depth >= STAND_MARGIN_M

@@ -11,7 +11,7 @@ from pallet_suite.labelling.states import mid_episode_queries
 from pallet_suite.pallet import PalletState
 from pallet_suite.physics.oracle import StabilityOracle, top_loads
 from pallet_suite.physics.scene import GRAVITY, SIDE_CLEARANCE_M, box_physics
-from pallet_suite.physics.statics import PUSH_M, STAND_MARGIN_CELLS, StandRule, immobile_boxes
+from pallet_suite.physics.statics import PUSH_M, STAND_MARGIN_M, StandRule, immobile_boxes
 from pallet_suite.physics.world import release_pose
 from pallet_suite.scenario import load_scenario
 from tests.conftest import HARD6, SOFT4
@@ -51,7 +51,7 @@ def test_a_box_over_the_edge_is_left_to_physics(quick):
     state = pile(quick, (HARD4, 0, 0))
     placed = state.candidate(HARD4, 0, 3, 0)
     release = release_pose(state, placed)
-    assert abs(rule(state, HARD4).depth(placed, release)) < STAND_MARGIN_CELLS * INCH
+    assert abs(rule(state, HARD4).depth(placed, release)) < STAND_MARGIN_M
     assert not rule(state, HARD4).stands(placed, release)
 
 
@@ -150,3 +150,49 @@ def test_a_turned_neighbour_reaching_over_the_footprint_leaves_the_box_to_physic
             assert square - PUSH_M <= depth < square
         else:
             assert depth is None
+
+
+def test_a_slender_box_is_left_to_physics_where_the_drop_can_tip_it(paper):
+    # A general-catalog case (found in review): a 6 x 4 x 10 in box standing on a hard 13 x 7 x 9 in one
+    # turned 7.4 degrees, its centre 1.96 in inside the patch, tips in draw 1 of the labels' noise.
+    state = pile(paper, (Box((13, 7, 9), 4460.5, 0.83), 0, 0))
+    yaw = np.radians(7.4)
+    state.poses[0, 3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    tall, eight = Box((6, 4, 10), 1566.7, 0.52), Box((6, 4, 8), 1566.7, 0.52)
+    placed = state.candidate(tall, 0, 3, 1)
+    release = release_pose(state, placed, cell_rng(1, 3, 1))
+    assert not StabilityOracle(paper).scene(state, placed).run(release).stable
+    assert rule(state, tall).depth(placed, release) > STAND_MARGIN_M  # deep inside, yet it tips
+    assert not rule(state, tall).stands(placed, release)
+    low = state.candidate(eight, 0, 3, 1)  # twice as tall as its narrower side: not slender
+    assert rule(state, eight).stands(low, release_pose(state, low, cell_rng(1, 3, 1)))
+
+
+def test_a_tilted_neighbour_leaves_the_box_to_physics(quick):
+    # Its footprint is read as upright, so how far it reaches over the new box is unknown.
+    state = pile(quick, (HARD4, 0, 0), (HARD6, 6, 0))
+    placed = state.candidate(HARD4, 0, 0, 0)
+    release = release_pose(state, placed)
+    assert rule(state, HARD4).depth(placed, release) is not None
+    angle = np.radians(2.0)
+    state.poses[1, 3:7] = [np.cos(angle / 2), np.sin(angle / 2), 0.0, 0.0]
+    assert rule(state, HARD4).depth(placed, release) is None
+
+
+@pytest.mark.parametrize("preset,seed", [("paper", 31), ("general", 33)])
+def test_the_quick_path_of_stands_decides_as_the_depth_does(preset, seed):
+    """`stands` stops early where a single patch is deep enough or the hull too shallow; its decision must be
+    that of the full `depth` on every draw."""
+    scenario, checked = load_scenario(preset=preset), 0
+    for q in mid_episode_queries(scenario, 2, seed=seed):
+        stand = rule(q.state, q.box, q.orientation)
+        for x, y in np.argwhere(shortcuts(q.state, q.box, q.orientation).to_simulate):
+            placed = q.state.candidate(q.box, q.orientation, int(x), int(y))
+            release = release_pose(q.state, placed, cell_rng(q.seed, int(x), int(y)))
+            supporters = q.state.supporters(placed)
+            movable = not supporters or not (stand.immobile | stand.lid_only)[supporters].all()
+            depth = stand.depth(placed, release)
+            full = not (stand.slender or movable) and depth is not None and depth >= STAND_MARGIN_M
+            assert stand.stands(placed, release) == full, (q.seed, x, y)
+            checked += 1
+    assert checked > 50
