@@ -18,9 +18,12 @@ import click
 @click.option("--draws", default=1, show_default=True, type=click.IntRange(1), help="Noise draws per simulated cell.")
 @click.option("--rule", type=click.Choice(["all", "majority"]), default="all", show_default=True,
               help="Stable if all draws, or a majority, are stable.")
+@click.option("--all-physics", is_flag=True,
+              help="Simulate every cell past the floor and support shortcuts: no crush or stand statics (the "
+                   "labels' reference; `pallet label-audit` measures those shortcuts).")
 @click.option("--shard-size", default=64, show_default=True, type=click.IntRange(1), help="Records per output shard.")
 def label(source: str, out: str, workers: int, label_backend: str, ray_address: str | None, seed: int | None,
-          draws: int, rule: str, shard_size: int) -> None:
+          draws: int, rule: str, all_physics: bool, shard_size: int) -> None:
     """Label every state of IN (a shard file or folder) with full maps and append them to OUT.
 
     Shards land atomically; rerun the same command after an interruption and it labels only the
@@ -46,7 +49,8 @@ def label(source: str, out: str, workers: int, label_backend: str, ray_address: 
         records = [dataclasses.replace(r, query=dataclasses.replace(r.query, seed=int(s)))
                    for r, s in zip(records, seeds)]
     by_index = {r.index: r for r in records}
-    farm = LabelFarm(scenario, workers, label_backend, LabelConfig(draws, rule), address=ray_address)  # checks it
+    config = LabelConfig(draws, rule, crush_statics=not all_physics, stand_statics=not all_physics)
+    farm = LabelFarm(scenario, workers, label_backend, config, address=ray_address)  # checks it
     with reading(out, "label shard folder"):
         writer = ShardWriter(out, scenario, shard_size)  # claims OUT: one labeller at a time, no links followed
     if writer.claim.note():

@@ -36,6 +36,22 @@ def test_label_draws_and_rule_reach_the_labeller(tmp_path, quick):
     assert np.array_equal(read_records(tmp_path / "o")[1][0].label, expected.feasible)
 
 
+def test_all_physics_simulates_what_the_statics_decide_and_agrees(tmp_path, paper):
+    queries = mid_episode_queries(paper, 2, seed=12)
+    source = tmp_path / "states.npz"
+    write_shard(source, paper, [Record(i, q) for i, q in enumerate(queries)])
+    runs = {}
+    for flag in ([], ["--all-physics"]):
+        out = tmp_path / ("all" if flag else "fast")
+        result = CliRunner().invoke(main, ["label", str(source), str(out), *flag])
+        assert result.exit_code == 0, result.output
+        sims = int(result.output.split("maps (")[1].split(" simulations")[0])
+        runs[bool(flag)] = sims, {r.index: r.label for r in read_records(out)[1]}
+    (fast_sims, fast), (all_sims, full) = runs[False], runs[True]
+    assert all_sims > fast_sims
+    assert all(np.array_equal(fast[i], full[i]) for i in full)
+
+
 def test_bad_input_exits_2(tmp_path):
     (tmp_path / "junk.npz").write_text("junk")
     result = CliRunner().invoke(main, ["label", str(tmp_path / "junk.npz"), str(tmp_path / "o")])
