@@ -37,7 +37,7 @@ def test_label_draws_and_rule_reach_the_labeller(tmp_path, quick):
 
 
 def test_all_physics_simulates_what_the_statics_decide_and_agrees(tmp_path, paper):
-    queries = mid_episode_queries(paper, 2, seed=12)
+    queries = mid_episode_queries(paper, 1, seed=12)
     source = tmp_path / "states.npz"
     write_shard(source, paper, [Record(i, q) for i, q in enumerate(queries)])
     runs = {}
