@@ -41,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from pallet_suite.boxes import Box
+from pallet_suite.errors import PalletError
 from pallet_suite.pallet import PalletState, PlacedBox
 from pallet_suite.physics.measure import up_axis
 from pallet_suite.physics.reach import IMPACT, support_areas
@@ -172,6 +173,7 @@ class StandRule:
     def __init__(self, state: PalletState, box: Box, orientation: int, top_load: np.ndarray) -> None:
         scenario = state.scenario
         self.state = state
+        self.box, self.orientation = box, orientation
         self.phys = box_physics(scenario, box, orientation)
         self.immobile, self.lid_only = _columns(state, self.phys.mass * GRAVITY, top_load)
         pile = [box_physics(scenario, b.box, b.orientation) for b in state.placed]
@@ -241,6 +243,9 @@ class StandRule:
         """True if statics says `placed`, released at `release`, stands: it is not slender, every supporter
         cannot move (`immobile_boxes`) or may only give way by its lid, and its centre lies STAND_MARGIN_M
         inside the hull of its patches on the immobile ones, less any push."""
+        if (placed.box, placed.orientation) != (self.box, self.orientation):
+            raise PalletError(f"this stand rule judges {self.box} in orientation {self.orientation}, not "
+                              f"{placed.box} in orientation {placed.orientation}")
         supporters = self.state.supporters(placed)
         if self.slender or not supporters or not (self.immobile | self.lid_only)[supporters].all():
             return False

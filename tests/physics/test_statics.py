@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pallet_suite.boxes import Box
+from pallet_suite.errors import PalletError
 from pallet_suite.labelling.labeller import cell_rng, shortcuts
 from pallet_suite.labelling.states import mid_episode_queries
 from pallet_suite.pallet import PalletState
@@ -196,3 +197,10 @@ def test_the_quick_path_of_stands_decides_as_the_depth_does(preset, seed):
             assert stand.stands(placed, release) == full, (q.seed, x, y)
             checked += 1
     assert checked > 50
+
+
+def test_a_rule_refuses_a_box_it_was_not_built_for(quick):
+    state = pile(quick, (HARD4, 0, 0))
+    placed = state.candidate(HARD6, 0, 0, 0)
+    with pytest.raises(PalletError, match="this stand rule judges"):
+        rule(state, HARD4).stands(placed, release_pose(state, placed))
