@@ -60,12 +60,19 @@ def immobile_boxes(state: PalletState, weight_n: float, top_load: np.ndarray) ->
     them: on the floor or fully supported by immobile boxes, their lid holding their dead load `top_load`
     (N per box, `oracle.top_loads`) plus IMPACT times `weight_n`, and at least 1 / MASS_RATIO of the box's
     mass. None of them if `top_load` is not finite (a pile not at rest)."""
-    return _columns(state, weight_n, top_load)[0]
+    return _columns(state, weight_n, top_load, _pile_physics(state))[0]
 
 
-def _columns(state: PalletState, weight_n: float, top_load: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _pile_physics(state: PalletState) -> list[BoxPhysics]:
+    """The physics (mass, size, crush capacity) of each box of the pile, in pile order."""
+    return [box_physics(state.scenario, b.box, b.orientation) for b in state.placed]
+
+
+def _columns(state: PalletState, weight_n: float, top_load: np.ndarray,
+             phys: list[BoxPhysics]) -> tuple[np.ndarray, np.ndarray]:
     """(immobile, lid only), bool[n] each: `immobile_boxes`, and the boxes that would be immobile but for their
-    lid, which holds their dead load but may give way under IMPACT times `weight_n` more."""
+    lid, which holds their dead load but may give way under IMPACT times `weight_n` more; `phys` is
+    `_pile_physics(state)`."""
     n = len(state.placed)
     immobile, lid_only = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
     if not n or not np.isfinite(top_load).all():
@@ -73,7 +80,6 @@ def _columns(state: PalletState, weight_n: float, top_load: np.ndarray) -> tuple
     cells = np.array([b.cell for b in state.placed]).reshape(n, 3)
     extents = np.array([b.extent for b in state.placed]).reshape(n, 3)
     areas = support_areas(cells, extents)
-    phys = [box_physics(state.scenario, b.box, b.orientation) for b in state.placed]
     capacity = np.array([p.crush_capacity_n for p in phys])
     heavy = np.array([p.mass for p in phys]) * GRAVITY * MASS_RATIO >= weight_n  # not many times lighter than the box
     holds = (top_load + IMPACT * weight_n < capacity) & heavy
@@ -175,8 +181,8 @@ class StandRule:
         self.state = state
         self.box, self.orientation = box, orientation
         self.phys = box_physics(scenario, box, orientation)
-        self.immobile, self.lid_only = _columns(state, self.phys.mass * GRAVITY, top_load)
-        pile = [box_physics(scenario, b.box, b.orientation) for b in state.placed]
+        pile = _pile_physics(state)
+        self.immobile, self.lid_only = _columns(state, self.phys.mass * GRAVITY, top_load, pile)
         poses = state.poses
         self.bottoms = poses[:, 2]
         self.tops = np.array([poses[i, 2] + p.height + poses[i, 7] for i, p in enumerate(pile)])

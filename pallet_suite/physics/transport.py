@@ -40,6 +40,14 @@ each way) and 5 k-values moved by 0.05 (3 up, 2 down). That is the piles' own se
 by up to 0.5 mm before an elliptic rest, the 20-box pile that the elliptic rest fails in +y passed 5 times
 of 5 (as it does after the two-cone rest). `tests/physics/test_transport_rest.py` checks the rest and
 the k-values of two piles.
+
+The criteria, on the pile's own measures (scenario units; boxes' x-y displacement relative to the
+platform, measured from the pile at rest before the pulse):
+- elastic deformation: the largest displacement of any box during the test, over the pile's height;
+- permanent deformation: the largest displacement once the pile has come to rest, over its height;
+- layer shift: the largest permanent slide of a box on what it rests on (its displacement less the
+  mean displacement of its supporters; a floor box against the platform), along the test direction,
+  over the pile footprint's length in that direction.
 """
 from __future__ import annotations
 
